@@ -1,0 +1,34 @@
+# Everything sets itself up: a fresh machine needs only python3.11 and make.
+PY ?= python3.11
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: install test lint demo bench clean
+
+$(STAMP): pyproject.toml
+	@command -v $(PY) >/dev/null 2>&1 || { echo "need $(PY) on PATH (or make PY=python3)"; exit 1; }
+	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	# torch first and pinned: here 2.13.0 resolves to the local CPU build (no CUDA download).
+	$(BIN)/python -m pip install -q "torch==2.13.0"
+	$(BIN)/python -m pip install -q -e ".[test,lint]"
+	touch $(STAMP)
+
+install: $(STAMP)
+
+test: $(STAMP)
+	OMP_NUM_THREADS=1 $(BIN)/python -m pytest
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+
+demo: $(STAMP)
+	$(BIN)/stlctl check specs/baxter_pick_place.stl --robot baxter
+
+bench: $(STAMP)
+	$(BIN)/python -m pip install -q "stlcgpp==0.0.2" graphviz
+	$(BIN)/python benchmarks/robustness.py
+
+clean:
+	rm -rf $(VENV) build *.egg-info

@@ -1,0 +1,298 @@
+"""Robot descriptors: ``robots/*.yaml`` -> a validated :class:`RobotSpec`.
+
+A descriptor names a registered simulated system and says everything the rest of stlctl needs
+about it: the control period, state and control names, the control box, the initial-state
+distribution, and the *signals* a spec may mention (state slices or registered output maps).
+Every problem is reported as ``file: key: what is wrong`` (:class:`DescriptorError`).
+
+Format::
+
+    name: unicycle
+    system: fleet                 # a registered System
+    dt: 0.3333333333              # seconds per control step (or "1/3")
+    substeps: 80                  # physics steps per control step
+    state: [px, py, s, c]
+    controls:                     # ordered: name -> box
+      v:     {low: 0.0, high: 0.75}
+      omega: {low: -1.5708, high: 1.5708}
+    init: {low: [...], high: [...]}      # uniform, or system-specific keys
+    signals:
+      p:   {state: [px, py]}      # components by state name
+      q:   {slice: [0, 7]}        # state indices [start, stop)
+      tilt: {map: baxter_tilt}    # a registered differentiable output map
+    structure: {sincos: [[2, 3]]} # (sin, cos) state pairs the learner re-normalises
+    scene: {...}                  # system-specific
+    params: {...}                 # system-specific
+    train: {...}                  # learning defaults for this robot
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from fractions import Fraction
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import yaml
+
+from stlctl.robots.system import SignalFn, System, signal_maps, systems
+
+ROBOTS_DIR = Path(__file__).resolve().parents[2] / "robots"
+
+
+class DescriptorError(ValueError):
+    """A robot descriptor is invalid; the message names the file and the key."""
+
+    def __init__(self, path: Path | str, key: str, message: str) -> None:
+        self.path, self.key, self.detail = str(path), key, message
+        super().__init__(f"{path}: {key}: {message}" if key else f"{path}: {message}")
+
+
+@dataclass(frozen=True)
+class SignalDef:
+    """One signal a spec can use: ``fn(states (..., n)) -> (..., dim)``, differentiable."""
+
+    name: str
+    dim: int
+    fn: SignalFn = field(repr=False, compare=False)
+    source: str = ""  # human description, e.g. "state[0:2]" or "map baxter_tool_position"
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    name: str
+    path: Path
+    system: str
+    dt: float
+    substeps: int
+    state_names: tuple[str, ...]
+    control_names: tuple[str, ...]
+    u_low: tuple[float, ...]
+    u_high: tuple[float, ...]
+    init: dict[str, Any]
+    signals: dict[str, SignalDef]
+    sincos_pairs: tuple[tuple[int, int], ...] = ()
+    scene: dict[str, Any] = field(default_factory=dict)
+    params: dict[str, Any] = field(default_factory=dict)
+    train: dict[str, Any] = field(default_factory=dict)
+    description: str = ""
+
+    @property
+    def n_state(self) -> int:
+        return len(self.state_names)
+
+    @property
+    def n_control(self) -> int:
+        return len(self.control_names)
+
+    def signal_dims(self) -> dict[str, int]:
+        return {name: s.dim for name, s in self.signals.items()}
+
+    def signals_of(self, states: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Evaluate every signal on a state batch ``(..., n)``."""
+        return {name: s.fn(states) for name, s in self.signals.items()}
+
+    def make_system(self) -> System:
+        return systems()[self.system](self)
+
+
+def list_descriptors(directory: Path = ROBOTS_DIR) -> list[Path]:
+    return sorted(directory.glob("*.yaml"))
+
+
+def resolve_robot_path(name_or_path: str, directory: Path = ROBOTS_DIR) -> Path:
+    """``baxter`` -> ``robots/baxter.yaml``; a path is taken as it is."""
+    p = Path(name_or_path)
+    if p.suffix in (".yaml", ".yml") or p.exists():
+        if not p.exists():
+            raise DescriptorError(p, "", "no such file")
+        return p
+    cand = directory / f"{name_or_path}.yaml"
+    if not cand.exists():
+        known = ", ".join(x.stem for x in list_descriptors(directory)) or "none"
+        raise DescriptorError(name_or_path, "", f"unknown robot (known: {known}; or give a path to a .yaml)")
+    return cand
+
+
+def load_robot(name_or_path: str | Path, directory: Path = ROBOTS_DIR) -> RobotSpec:
+    path = resolve_robot_path(str(name_or_path), directory)
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+        raise DescriptorError(path, "", f"{where}not valid YAML ({getattr(exc, 'problem', exc)})") from None
+    if not isinstance(raw, dict):
+        raise DescriptorError(path, "", "expected a mapping at the top level")
+    return _Validator(path, raw).robot()
+
+
+def _number(path: Path, key: str, value: Any) -> float:
+    if isinstance(value, bool):
+        raise DescriptorError(path, key, f"expected a number, got {value!r}")
+    if isinstance(value, (int, float)):
+        return float(value)
+    if isinstance(value, str):
+        try:  # fractions such as "1/6" keep dt exact enough for seconds -> steps
+            return float(Fraction(value.replace(" ", "")))
+        except (ValueError, ZeroDivisionError):
+            pass
+    raise DescriptorError(path, key, f"expected a number, got {value!r}")
+
+
+class _Validator:
+    KNOWN = {"name", "description", "system", "dt", "substeps", "state", "controls", "init",
+             "signals", "structure", "scene", "params", "train"}
+
+    def __init__(self, path: Path, raw: dict[str, Any]) -> None:
+        self.path, self.raw = path, raw
+
+    def err(self, key: str, msg: str) -> DescriptorError:
+        return DescriptorError(self.path, key, msg)
+
+    def need(self, key: str) -> Any:
+        if key not in self.raw:
+            raise self.err(key, "missing required key")
+        return self.raw[key]
+
+    def robot(self) -> RobotSpec:
+        unknown = sorted(set(self.raw) - self.KNOWN)
+        if unknown:
+            raise self.err(unknown[0], f"unknown key (known: {', '.join(sorted(self.KNOWN))})")
+        system = self.need("system")
+        registry = systems()
+        if system not in registry:
+            raise self.err("system", f"unknown system {system!r} (registered: {', '.join(sorted(registry))})")
+        dt = _number(self.path, "dt", self.need("dt"))
+        if dt <= 0:
+            raise self.err("dt", f"must be > 0, got {dt}")
+        substeps = self.raw.get("substeps", 1)
+        if not isinstance(substeps, int) or isinstance(substeps, bool) or substeps < 1:
+            raise self.err("substeps", f"must be a positive integer, got {substeps!r}")
+        states = self._names("state")
+        cnames, low, high = self._controls()
+        init = self._init(len(states))
+        sincos = self._structure(len(states))
+        signals = self._signals(states)
+        for key in ("scene", "params", "train"):
+            if not isinstance(self.raw.get(key, {}), dict):
+                raise self.err(key, "expected a mapping")
+        return RobotSpec(
+            name=str(self.raw.get("name", self.path.stem)), path=self.path, system=system, dt=dt,
+            substeps=substeps, state_names=states, control_names=cnames, u_low=low, u_high=high,
+            init=init, signals=signals, sincos_pairs=sincos, scene=dict(self.raw.get("scene", {})),
+            params=dict(self.raw.get("params", {})), train=dict(self.raw.get("train", {})),
+            description=str(self.raw.get("description", "")),
+        )
+
+    def _names(self, key: str) -> tuple[str, ...]:
+        names = self.need(key)
+        if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
+            raise self.err(key, "expected a non-empty list of names")
+        dup = {n for n in names if names.count(n) > 1}
+        if dup:
+            raise self.err(key, f"duplicate name {sorted(dup)[0]!r}")
+        return tuple(names)
+
+    def _controls(self) -> tuple[tuple[str, ...], tuple[float, ...], tuple[float, ...]]:
+        controls = self.need("controls")
+        if not isinstance(controls, dict) or not controls:
+            raise self.err("controls", "expected a mapping name -> {low, high}")
+        low, high = [], []
+        for name, box in controls.items():
+            key = f"controls.{name}"
+            if not isinstance(box, dict) or "low" not in box or "high" not in box:
+                raise self.err(key, "expected {low: number, high: number}")
+            lo, hi = _number(self.path, f"{key}.low", box["low"]), _number(self.path, f"{key}.high", box["high"])
+            if lo > hi:
+                raise self.err(key, f"low > high ({lo} > {hi})")
+            low.append(lo)
+            high.append(hi)
+        return tuple(controls), tuple(low), tuple(high)
+
+    def _init(self, n: int) -> dict[str, Any]:
+        init = self.need("init")
+        if not isinstance(init, dict):
+            raise self.err("init", "expected a mapping")
+        for key in ("low", "high"):
+            if key in init:
+                vals = init[key]
+                if not isinstance(vals, list) or len(vals) != n:
+                    got = len(vals) if isinstance(vals, list) else type(vals).__name__
+                    raise self.err(f"init.{key}", f"expected a list of {n} numbers (one per state), got {got}")
+                init[key] = [_number(self.path, f"init.{key}[{i}]", v) for i, v in enumerate(vals)]
+        if "low" in init and "high" in init:
+            for i, (lo, hi) in enumerate(zip(init["low"], init["high"], strict=True)):
+                if lo > hi:
+                    raise self.err(f"init.low[{i}]", f"low > high ({lo} > {hi})")
+        return init
+
+    def _structure(self, n: int) -> tuple[tuple[int, int], ...]:
+        st = self.raw.get("structure", {}) or {}
+        pairs = st.get("sincos", []) if isinstance(st, dict) else None
+        if not isinstance(pairs, list):
+            raise self.err("structure.sincos", "expected a list of [sin_index, cos_index] pairs")
+        out = []
+        for i, pair in enumerate(pairs):
+            if (not isinstance(pair, list) or len(pair) != 2
+                    or not all(isinstance(j, int) and 0 <= j < n for j in pair)):
+                raise self.err(f"structure.sincos[{i}]", f"expected [i, j] with state indices in 0..{n - 1}")
+            out.append((pair[0], pair[1]))
+        return tuple(out)
+
+    def _signals(self, states: tuple[str, ...]) -> dict[str, SignalDef]:
+        sigs = self.need("signals")
+        if not isinstance(sigs, dict) or not sigs:
+            raise self.err("signals", "expected a mapping name -> {state|slice|map}")
+        maps = signal_maps()
+        out: dict[str, SignalDef] = {}
+        for name, spec in sigs.items():
+            key = f"signals.{name}"
+            if not isinstance(spec, dict) or len(set(spec) & {"state", "slice", "map"}) != 1:
+                raise self.err(key, "expected exactly one of {state: [names]}, {slice: [start, stop]}, {map: NAME}")
+            if "state" in spec:
+                comps = spec["state"] if isinstance(spec["state"], list) else [spec["state"]]
+                bad = [c for c in comps if c not in states]
+                if bad:
+                    raise self.err(f"{key}.state", f"unknown state {bad[0]!r} (states: {', '.join(states)})")
+                idx = [states.index(c) for c in comps]
+                out[name] = SignalDef(name, len(idx), _index_fn(idx), f"state[{', '.join(comps)}]")
+            elif "slice" in spec:
+                sl = spec["slice"]
+                if (not isinstance(sl, list) or len(sl) != 2 or not all(isinstance(v, int) for v in sl)
+                        or not 0 <= sl[0] < sl[1] <= len(states)):
+                    raise self.err(f"{key}.slice", f"expected [start, stop] with 0 <= start < stop <= {len(states)}")
+                idx = list(range(sl[0], sl[1]))
+                out[name] = SignalDef(name, len(idx), _index_fn(idx), f"state[{sl[0]}:{sl[1]}]")
+            else:
+                mname = spec["map"]
+                if mname not in maps:
+                    raise self.err(f"{key}.map", f"unknown signal map {mname!r} (known: {', '.join(sorted(maps))})")
+                args = {k: v for k, v in spec.items() if k != "map"}
+                try:
+                    dim, fn = maps[mname].make(self.raw.get("params", {}) or {}, **args)
+                except (TypeError, ValueError, KeyError) as exc:
+                    raise self.err(key, f"bad arguments for map {mname!r}: {exc}") from None
+                out[name] = SignalDef(name, dim, fn, f"map {mname}")
+        return out
+
+
+def _index_fn(idx: list[int]) -> SignalFn:
+    index = torch.tensor(idx, dtype=torch.long)
+
+    def fn(states: torch.Tensor) -> torch.Tensor:
+        return states.index_select(-1, index.to(states.device))
+
+    return fn
+
+
+def sample_states(robot: RobotSpec, n: int, seed: int = 0) -> np.ndarray:
+    """``n`` initial states from the robot's distribution (uses the system's sampler)."""
+    system = robot.make_system()
+    try:
+        rng = np.random.default_rng(seed)
+        return np.stack([system.sample_initial_state(rng) for _ in range(n)])
+    finally:
+        system.close()

@@ -1,0 +1,99 @@
+"""The ``.stl`` specification language: parse, check, classify.
+
+>>> spec = parse_spec("task = F[0, 5] (x >= 1)")
+>>> spec.horizon
+5
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from stlctl.spec.ast import Ball, Box, Formula, Pos, horizon, make_and, regions_used, signals_used
+from stlctl.spec.errors import HorizonTooLongError, SafetyClassError, Source, SpecError, TypeMismatchError
+from stlctl.spec.parse import parse_text
+from stlctl.spec.pretty import formula_text, spec_source
+from stlctl.spec.safety import Barrier, classify_safety
+
+if TYPE_CHECKING:
+    from stlctl.robots.descriptor import RobotSpec
+
+__all__ = ["Spec", "SpecError", "load_spec", "parse_spec", "Barrier"]
+
+
+@dataclass(frozen=True)
+class Spec:
+    """A checked specification. The trained formula is ``task and safety``."""
+
+    source: Source
+    task: Formula | None
+    safety: Formula | None
+    formula: Formula
+    dt: float | None
+    regions: dict[str, Box | Ball] = field(default_factory=dict)
+    consts: dict[str, Any] = field(default_factory=dict)
+    barriers: tuple[Barrier, ...] = ()
+
+    @property
+    def horizon(self) -> int:
+        """Steps after t = 0 the formula reads; a run needs ``horizon + 1`` samples."""
+        return horizon(self.formula)
+
+    @property
+    def name(self) -> str:
+        return Path(self.source.name).stem
+
+    @property
+    def signals(self) -> set[str]:
+        return signals_used(self.formula)
+
+    def all_regions(self) -> dict[str, Box | Ball]:
+        return {**self.regions, **regions_used(self.formula)}
+
+    def text(self) -> str:
+        return formula_text(self.formula)
+
+    def to_source(self) -> str:
+        """Re-parseable source of the checked spec (intervals in steps, constants folded)."""
+        return spec_source(self.task, self.safety, self.all_regions())
+
+
+def parse_spec(text: str, name: str = "<spec>", signals: dict[str, int] | None = None,
+               dt: float | None = None, max_steps: int | None = None) -> Spec:
+    """Parse and check spec text; ``signals`` maps the robot's signal names to dimensions."""
+    source = Source(text, name)
+    parsed = parse_text(text, name, signals, dt)
+    if parsed.task is None and parsed.safety is None:
+        raise TypeMismatchError("the spec defines neither 'task' nor 'safety'", Pos(),
+                                "add a line like: task = F[0, 10] (p in goal)").with_source(source)
+    formula = make_and([f for f in (parsed.task, parsed.safety) if f is not None])
+    try:
+        barriers = tuple(classify_safety(parsed.safety, formula_text))
+    except SafetyClassError as exc:
+        raise exc.with_source(source) from None
+    spec = Spec(source, parsed.task, parsed.safety, formula, dt, parsed.regions, parsed.consts, barriers)
+    if max_steps is not None and spec.horizon > max_steps:
+        where = parsed.task_pos if parsed.task is not None and horizon(parsed.task) == spec.horizon else parsed.safety_pos
+        raise HorizonTooLongError(f"the formula needs {spec.horizon} steps after t = 0 but a run has only "
+                                  f"{max_steps}", where, "shorten the intervals or lengthen the run").with_source(source)
+    return spec
+
+
+def load_spec(path: str | Path, robot: RobotSpec | None = None, dt: float | None = None,
+              max_steps: int | None = None) -> Spec:
+    """Read a ``.stl`` file; with a robot, its signals and dt (``dt`` overrides the robot's)."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except FileNotFoundError:
+        raise SpecError(f"no such spec file: {p}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SpecError(f"cannot read {p}: {exc}") from None
+    signals = robot.signal_dims() if robot is not None else None
+    if dt is None and robot is not None:
+        dt = robot.dt
+    if max_steps is None and robot is not None:
+        max_steps = robot.train.get("run_steps")
+    return parse_spec(text, str(p), signals, dt, max_steps)

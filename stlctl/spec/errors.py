@@ -1,0 +1,98 @@
+"""Spec errors that point at the source: ``file:line:col``, the line, a caret, and a hint.
+
+Each common mistake has its own class so tests (and users catching them) can tell them apart;
+all derive from :class:`SpecError`, which the CLI prints without a traceback.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from stlctl.spec.ast import NOPOS, Pos
+
+
+@dataclass
+class Source:
+    """The text of a spec and the name to show for it."""
+
+    text: str
+    name: str = "<spec>"
+
+    def line(self, n: int) -> str:
+        lines = self.text.splitlines()
+        return lines[n - 1] if 1 <= n <= len(lines) else ""
+
+
+class SpecError(Exception):
+    """An error in a ``.stl`` spec, with its location."""
+
+    kind = "error"
+
+    def __init__(self, message: str, pos: Pos = NOPOS, hint: str = "", source: Source | None = None) -> None:
+        super().__init__(message)
+        self.message, self.pos, self.hint, self.source = message, pos, hint, source
+
+    def with_source(self, source: Source) -> SpecError:
+        if self.source is None:
+            self.source = source
+        return self
+
+    @property
+    def location(self) -> str:
+        name = self.source.name if self.source else "<spec>"
+        return f"{name}:{self.pos.line}:{self.pos.col}" if self.pos.line else name
+
+    def render(self) -> str:
+        """The one-screen message: location, the line with a caret under the culprit, a hint."""
+        out = [f"{self.location}: error: {self.message}"]
+        if self.source is not None and self.pos.line:
+            text = self.source.line(self.pos.line)
+            num = str(self.pos.line)
+            width = 1
+            if self.pos.end_line == self.pos.line and self.pos.end_col > self.pos.col:
+                width = self.pos.end_col - self.pos.col
+            width = max(1, min(width, len(text) - self.pos.col + 1))
+            pad = " " * len(num)
+            out += [f"{pad} |", f"{num} | {text}", f"{pad} | " + " " * (self.pos.col - 1) + "^" * width]
+        if self.hint:
+            out.append(f"  = help: {self.hint}")
+        return "\n".join(out)
+
+    def __str__(self) -> str:
+        return self.render()
+
+
+class SpecSyntaxError(SpecError):
+    kind = "syntax error"
+
+
+class UnknownNameError(SpecError):
+    kind = "unknown name"
+
+
+class RedefinitionError(SpecError):
+    kind = "redefinition"
+
+
+class IntervalError(SpecError):
+    kind = "bad interval"
+
+
+class UnitError(SpecError):
+    kind = "bad unit"
+
+
+class ShapeError(SpecError):
+    kind = "shape mismatch"
+
+
+class TypeMismatchError(SpecError):
+    kind = "type error"
+
+
+class SafetyClassError(SpecError):
+    kind = "unsupported safety constraint"
+
+
+class HorizonTooLongError(SpecError):
+    kind = "horizon too long"
