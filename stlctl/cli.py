@@ -29,7 +29,7 @@ robots_app = typer.Typer(help="List robot descriptors, or render a robot's scene
 app.add_typer(robots_app, name="robots")
 
 out = Console(highlight=False)
-err = Console(stderr=True, highlight=False)
+err = Console(stderr=True, highlight=False, soft_wrap=True)
 T = TypeVar("T")
 
 
@@ -45,11 +45,15 @@ DtOpt = Annotated[float | None, typer.Option("--dt", help="Control period in sec
                                              "needed for intervals written in seconds.")]
 
 
-@app.callback()
-def _main(version: Annotated[bool, typer.Option("--version", help="Print the version and exit.")] = False) -> None:
-    if version:
+def _print_version(value: bool) -> None:
+    if value:
         out.print(f"stlctl {__version__}")
         raise typer.Exit(0)
+
+
+@app.callback()
+def _main(version: Annotated[bool, typer.Option("--version", help="Print the version and exit.", is_eager=True,
+                                                callback=_print_version)] = False) -> None:
     import torch
 
     # Small networks: one thread is as fast as two on a quiet 2-core machine and far faster

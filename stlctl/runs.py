@@ -1,0 +1,235 @@
+"""Run directories: one self-describing folder per training run, safe against interruption.
+
+Layout (``runs/<date>-<time>_<spec>_<robot>_s<seed>/``)::
+
+    config.yaml      every resolved setting, versions, git commit, the command line
+    spec.stl         copy of the spec;  robot.yaml  copy of the descriptor
+    state.json       the steps finished so far (what ``--resume`` continues from)
+    data/            one ``run-NNNNN.npz`` per system run, written once, never rewritten
+    cycles/NNN/      model.pt, policy.pt, eval.json, ... per cycle
+    metrics.jsonl    one JSON object per event, appended
+    report.md        the per-cycle table
+    plots/           PNG figures
+
+Every file is written to a temporary name in the same folder and renamed into place, so a kill
+at any moment leaves either the old file or the new one, never half of one.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+from collections.abc import Iterator
+from dataclasses import dataclass
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+FORMAT_VERSION = 1
+RUNS_DIR = Path("runs")
+
+
+class RunDirError(RuntimeError):
+    """A run directory is missing, incomplete, from another version, or not writable."""
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    atomic_write_bytes(path, text.encode())
+
+
+def atomic_save_torch(path: Path, obj: Any) -> None:
+    import io
+
+    import torch
+
+    buf = io.BytesIO()
+    torch.save(obj, buf)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def versions() -> dict[str, str]:
+    import importlib.metadata as md
+
+    out = {"python": platform.python_version(), "platform": platform.platform()}
+    for pkg in ("stlctl", "torch", "numpy", "pybullet", "cvxpy", "clarabel", "lark"):
+        try:
+            out[pkg] = md.version(pkg)
+        except md.PackageNotFoundError:
+            out[pkg] = "not installed"
+    return out
+
+
+def git_commit() -> str:
+    try:
+        here = Path(__file__).resolve().parent
+        res = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
+                               capture_output=True, text=True, timeout=5)
+        if res.returncode == 0:
+            return res.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return "unknown"
+
+
+def default_run_name(spec_name: str, robot_name: str, seed: int) -> str:
+    return f"{datetime.now():%Y%m%d-%H%M%S}_{spec_name}_{robot_name}_s{seed}"
+
+
+@dataclass
+class RunDir:
+    path: Path
+
+    # ------------------------------------------------------------ creation / opening
+    @classmethod
+    def create(cls, path: Path, config: dict[str, Any], spec_path: Path, robot_path: Path,
+               force: bool = False) -> RunDir:
+        """A new run directory; an existing non-empty one is an error unless ``force``."""
+        path = Path(path)
+        if path.exists() and any(path.iterdir()):
+            if not force:
+                raise RunDirError(f"{path} already exists; use --resume {path} to continue it or --force to "
+                                  "replace it")
+            shutil.rmtree(path)
+        try:
+            path.mkdir(parents=True, exist_ok=True)
+            probe = path / ".write-test"
+            probe.write_bytes(b"x" * 1024)
+            probe.unlink()
+        except OSError as exc:
+            raise RunDirError(f"cannot write to {path}: {exc.strerror or exc}") from None
+        free = shutil.disk_usage(path).free
+        if free < 50 * 2**20:
+            raise RunDirError(f"only {free / 2**20:.0f} MiB free on the disk holding {path}; need at least 50 MiB")
+        run = cls(path)
+        meta = {"format_version": FORMAT_VERSION, "created": datetime.now().isoformat(timespec="seconds"),
+                "command": " ".join(sys.argv), "git_commit": git_commit(), "versions": versions()}
+        atomic_write_text(path / "config.yaml", yaml.safe_dump({**meta, **config}, sort_keys=False))
+        atomic_write_text(path / "spec.stl", Path(spec_path).read_text())
+        atomic_write_text(path / "robot.yaml", Path(robot_path).read_text())
+        for sub in ("data", "cycles", "plots"):
+            (path / sub).mkdir(exist_ok=True)
+        run.save_state({"done": []})
+        return run
+
+    @classmethod
+    def open(cls, path: Path) -> RunDir:
+        path = Path(path)
+        if not path.is_dir():
+            raise RunDirError(f"no run directory at {path}")
+        for name in ("config.yaml", "spec.stl", "robot.yaml", "state.json"):
+            if not (path / name).exists():
+                raise RunDirError(f"{path} is incomplete: {name} is missing (not a stlctl run directory?)")
+        run = cls(path)
+        version = run.config().get("format_version")
+        if version != FORMAT_VERSION:
+            raise RunDirError(f"{path} was written by run-directory format {version}; this stlctl reads "
+                              f"format {FORMAT_VERSION}")
+        return run
+
+    # ------------------------------------------------------------ metadata
+    def config(self) -> dict[str, Any]:
+        try:
+            return yaml.safe_load((self.path / "config.yaml").read_text()) or {}
+        except yaml.YAMLError as exc:
+            raise RunDirError(f"{self.path}/config.yaml is not valid YAML: {exc}") from None
+
+    def state(self) -> dict[str, Any]:
+        try:
+            return json.loads((self.path / "state.json").read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise RunDirError(f"{self.path}/state.json is unreadable: {exc}") from None
+
+    def save_state(self, state: dict[str, Any]) -> None:
+        atomic_write_text(self.path / "state.json", json.dumps(state, indent=2))
+
+    def is_done(self, step: str) -> bool:
+        return step in self.state()["done"]
+
+    def mark_done(self, step: str, **extra: Any) -> None:
+        st = self.state()
+        if step not in st["done"]:
+            st["done"].append(step)
+        st.update(extra)
+        self.save_state(st)
+
+    def log(self, event: str, **fields: Any) -> None:
+        """Append one line to metrics.jsonl (appends of one short line are atomic enough: a torn
+        last line is skipped by :meth:`metrics`)."""
+        rec = {"event": event, "time": datetime.now().isoformat(timespec="seconds"), **fields}
+        with open(self.path / "metrics.jsonl", "a") as fh:
+            fh.write(json.dumps(rec, default=_jsonable) + "\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+
+    def metrics(self) -> list[dict[str, Any]]:
+        p = self.path / "metrics.jsonl"
+        if not p.exists():
+            return []
+        out = []
+        for line in p.read_text().splitlines():
+            try:
+                out.append(json.loads(line))
+            except json.JSONDecodeError:
+                continue
+        return out
+
+    # ------------------------------------------------------------ data
+    def data_files(self) -> list[Path]:
+        return sorted((self.path / "data").glob("run-*.npz"))
+
+    def append_run(self, states: np.ndarray, controls: np.ndarray, **meta: Any) -> Path:
+        """Save one system run (states (L+1, n), controls (L, m)) as a new file; never overwrites."""
+        index = len(self.data_files())
+        path = self.path / "data" / f"run-{index:05d}.npz"
+        while path.exists():
+            index += 1
+            path = self.path / "data" / f"run-{index:05d}.npz"
+        import io
+
+        buf = io.BytesIO()
+        np.savez(buf, states=states, controls=controls, meta=json.dumps(meta, default=_jsonable))
+        atomic_write_bytes(path, buf.getvalue())
+        return path
+
+    def iter_runs(self) -> Iterator[tuple[np.ndarray, np.ndarray, dict[str, Any]]]:
+        for p in self.data_files():
+            with np.load(p) as z:
+                yield z["states"], z["controls"], json.loads(str(z["meta"]))
+
+    def cycle_dir(self, k: int) -> Path:
+        d = self.path / "cycles" / f"{k:03d}"
+        d.mkdir(parents=True, exist_ok=True)
+        return d
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, Path):
+        return str(x)
+    return str(x)
