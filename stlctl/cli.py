@@ -221,3 +221,7 @@ def robots_show(
     finally:
         system.close()
     out.print(f"wrote {path}")
+
+
+# The learning-loop commands live in their own module; importing it registers them on `app`.
+from stlctl import cli_train  # noqa: E402, F401

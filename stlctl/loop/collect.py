@@ -1,0 +1,136 @@
+"""Running the real (simulated) system: Alg. 1's data collection, and evaluation episodes.
+
+An episode starts at ``x0`` and applies, at each step ``t``, a control from a *controller*
+(exploration noise, or the policy), optionally passed through the CBF filter. It ends after
+``steps`` controls, or at an emergency stop: some safety barrier active at ``t`` is ``<= 0`` on
+the real state (Alg. 1, line "if min(b) <= 0: break"). Every transition is kept.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+import torch
+
+from stlctl.robots.descriptor import RobotSpec
+from stlctl.robots.system import System
+from stlctl.spec import Barrier
+
+
+class Controller(Protocol):
+    def reset(self) -> None: ...
+
+    def __call__(self, x: np.ndarray, t: int) -> np.ndarray: ...
+
+
+class SafetyFilter(Protocol):
+    def certify(self, x: np.ndarray, u_nom: np.ndarray, t: int) -> tuple[np.ndarray, dict[str, Any]]: ...
+
+
+@dataclass
+class Episode:
+    states: np.ndarray  # (L+1, n)
+    controls: np.ndarray  # (L, m)
+    estop_step: int | None = None  # t at which the emergency stop fired
+    filter_infos: list[dict[str, Any]] = field(default_factory=list)
+    policy_ms: list[float] = field(default_factory=list)
+
+    @property
+    def estopped(self) -> bool:
+        return self.estop_step is not None
+
+    def held(self, steps: int) -> np.ndarray:
+        """States over ``steps + 1`` samples: an e-stopped robot stays where it stopped."""
+        if len(self.states) >= steps + 1:
+            return self.states[: steps + 1]
+        pad = np.repeat(self.states[-1:], steps + 1 - len(self.states), axis=0)
+        return np.concatenate([self.states, pad])
+
+
+class Exploration:
+    """Smooth random controls ``centre + amplitude * halfwidth * z_t``, ``z`` an AR(1) process.
+
+    ``z_t = r z_{t-1} + sqrt(1 - r^2) e_t`` keeps unit variance for any correlation ``r``; ``e`` is
+    uniform on ``[-sqrt(3), sqrt(3)]`` (unit variance) or standard normal. With ``r = 0``,
+    amplitude 1 and uniform noise (after clipping, ``u ~ U(box)``) this is the paper's choice.
+    """
+
+    def __init__(self, robot: RobotSpec, rng: np.random.Generator, amplitude: float = 1.0,
+                 correlation: float = 0.0, distribution: str = "uniform", centre: str = "box") -> None:
+        if distribution not in ("uniform", "gaussian"):
+            raise ValueError(f"explore.distribution: expected uniform or gaussian, got {distribution!r}")
+        if not 0.0 <= correlation < 1.0:
+            raise ValueError(f"explore.correlation must be in [0, 1), got {correlation}")
+        self.low, self.high = np.asarray(robot.u_low), np.asarray(robot.u_high)
+        self.half = (self.high - self.low) / 2
+        self.mid = (self.high + self.low) / 2 if centre == "box" else np.clip(0.0, self.low, self.high)
+        self.rng, self.amp, self.r, self.dist = rng, amplitude, correlation, distribution
+        self.z = np.zeros_like(self.half)
+
+    def _noise(self) -> np.ndarray:
+        if self.dist == "uniform":
+            return self.rng.uniform(-np.sqrt(3.0), np.sqrt(3.0), size=self.half.shape)
+        return self.rng.standard_normal(self.half.shape)
+
+    def reset(self) -> None:
+        self.z = self._noise()
+
+    def __call__(self, x: np.ndarray, t: int) -> np.ndarray:
+        if t > 0:
+            self.z = self.r * self.z + np.sqrt(1.0 - self.r ** 2) * self._noise()
+        # sqrt(3) scaling makes amplitude 1 + uniform white noise span exactly the box
+        return np.clip(self.mid + self.amp * self.half * self.z / np.sqrt(3.0), self.low, self.high)
+
+
+def barrier_values(barriers: tuple[Barrier, ...], robot: RobotSpec, x: np.ndarray, t: int) -> np.ndarray:
+    """``b_j(x)`` of the barriers active at step ``t`` (empty if none)."""
+    active = [b for b in barriers if b.a <= t <= b.b]
+    if not active:
+        return np.zeros(0)
+    with torch.no_grad():
+        xs = torch.as_tensor(np.asarray(x, dtype=np.float64))[None]
+        needed = {n for b in active for n, _ in b.variables}
+        sig = {n: robot.signals[n].fn(xs) for n in needed}
+        return np.array([float(b.value(sig)[0]) for b in active])
+
+
+def run_episode(system: System, robot: RobotSpec, x0: np.ndarray, steps: int, controller: Controller,
+                barriers: tuple[Barrier, ...] = (), safety_filter: SafetyFilter | None = None,
+                emergency_stop: bool = True, clock: Callable[[], float] | None = None) -> Episode:
+    """One run of the system from ``x0`` for ``steps`` controls (fewer on an emergency stop)."""
+    import time
+
+    clock = clock or time.perf_counter
+    x = system.reset(np.asarray(x0, dtype=np.float64))
+    controller.reset()
+    states, controls = [x], []
+    ep = Episode(np.empty(0), np.empty(0))
+    for t in range(steps):
+        if emergency_stop and barriers:
+            vals = barrier_values(barriers, robot, x, t)
+            if vals.size and vals.min() <= 0.0:
+                ep.estop_step = t
+                break
+        t0 = clock()
+        u = controller(x, t)
+        ep.policy_ms.append((clock() - t0) * 1e3)
+        if safety_filter is not None:
+            u_safe, info = safety_filter.certify(x, u, t)
+            info = {**info, "correction": float(np.linalg.norm(np.asarray(u_safe) - np.asarray(u)))}
+            ep.filter_infos.append(info)
+            u = u_safe
+        u = system.clip(u)
+        x = system.step(u)
+        states.append(x)
+        controls.append(u)
+    else:
+        if emergency_stop and barriers:  # the last state counts too
+            vals = barrier_values(barriers, robot, x, steps)
+            if vals.size and vals.min() <= 0.0:
+                ep.estop_step = steps
+    ep.states = np.asarray(states)
+    ep.controls = np.asarray(controls).reshape(len(controls), robot.n_control)
+    return ep

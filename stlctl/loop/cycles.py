@@ -1,0 +1,269 @@
+"""The alternating loop (paper Sec. IV): initial data, then cycles of
+model -> policy -> collect (with the filter) -> evaluate, resumable step by step.
+
+Each step is recorded in the run directory's ``state.json`` when it finishes; its outputs are
+written atomically before that, so an interrupted run redoes at most the step in progress.
+Every step draws its randomness from ``(seed, cycle, step)`` alone, which makes a resumed run
+produce the same numbers as an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+import torch
+
+from stlctl.evaluate import evaluate
+from stlctl.learn.model import DynamicsModel, Transitions, train_model
+from stlctl.learn.policy import FastPolicy, LSTMPolicy
+from stlctl.loop.collect import Exploration, run_episode
+from stlctl.loop.config import TrainConfig
+from stlctl.robots.descriptor import RobotSpec
+from stlctl.runs import RunDir, atomic_save_torch, atomic_write_text
+from stlctl.safety.cbf import CBFFilter, model_callables
+from stlctl.spec import Spec
+
+STEP_IDS = {"init": 0, "model": 1, "policy": 2, "collect": 3, "eval": 4}
+
+
+class Progress(Protocol):
+    """Where long steps report progress (the CLI draws rich bars; tests pass nothing)."""
+
+    def task(self, label: str, total: int | None) -> Callable[[int], None]: ...
+
+
+def step_seed(seed: int, cycle: int, step: str) -> list[int]:
+    return [int(seed), int(cycle), STEP_IDS[step]]
+
+
+def torch_generator(seed: int, cycle: int, step: str) -> torch.Generator:
+    g = torch.Generator()
+    g.manual_seed(int(np.random.SeedSequence(step_seed(seed, cycle, step)).generate_state(1)[0]))
+    return g
+
+
+class PolicyController:
+    """Adapter: the fast single-step policy as a ``Controller`` (hidden state reset per run)."""
+
+    def __init__(self, policy: LSTMPolicy) -> None:
+        self.fast = FastPolicy(policy)
+
+    def reset(self) -> None:
+        self.fast.reset()
+
+    def __call__(self, x: np.ndarray, t: int) -> np.ndarray:
+        return self.fast(x)
+
+
+@dataclass
+class Trainer:
+    run: RunDir
+    spec: Spec
+    robot: RobotSpec
+    cfg: TrainConfig
+    progress: Progress | None = None
+    log: Callable[[str], None] = print
+    timings: dict[str, float] = field(default_factory=dict)
+
+    # ------------------------------------------------------------ helpers
+    @property
+    def steps(self) -> int:
+        return self.spec.horizon
+
+    def transitions(self) -> Transitions:
+        xs, us, xn = [], [], []
+        for states, controls, _ in self.run.iter_runs():
+            if len(controls):
+                xs.append(states[:-1])
+                us.append(controls)
+                xn.append(states[1:])
+        if not xs:
+            raise RuntimeError(f"{self.run.path} holds no transitions yet; run the initial collection first")
+        f = torch.float32
+        return Transitions(torch.as_tensor(np.concatenate(xs), dtype=f), torch.as_tensor(np.concatenate(us), dtype=f),
+                           torch.as_tensor(np.concatenate(xn), dtype=f))
+
+    def new_model(self) -> DynamicsModel:
+        m = self.cfg.model
+        return DynamicsModel(self.robot.n_state, self.robot.n_control, m.hidden, m.dropout, self.robot.sincos_pairs)
+
+    def new_policy(self) -> LSTMPolicy:
+        p = self.cfg.policy
+        return LSTMPolicy(self.robot.n_state, self.robot.n_control, self.robot.u_low, self.robot.u_high,
+                          p.layers, p.width, p.head_gain)
+
+    def load_model(self, k: int) -> DynamicsModel:
+        model = self.new_model()
+        model.load_state_dict(torch.load(self.run.cycle_dir(k) / "model.pt", weights_only=True)["state_dict"])
+        return model.eval()
+
+    def load_policy(self, k: int) -> LSTMPolicy:
+        policy = self.new_policy()
+        policy.load_state_dict(torch.load(self.run.cycle_dir(k) / "policy.pt", weights_only=True)["state_dict"])
+        return policy.eval()
+
+    def make_filter(self, model: DynamicsModel, k: int, step: str) -> CBFFilter:
+        """The CBF filter on the deterministic model, with moment-matched uncertainty."""
+        dynamics, covariance = model_callables(model, self.cfg.cbf.n_z, torch_generator(self.cfg.seed, k, step))
+        return CBFFilter(self.spec.barriers, self.robot, dynamics, covariance, self.cfg.cbf)
+
+    def _tick(self, label: str, total: int | None = None) -> Callable[[int], None]:
+        if self.progress is None:
+            return lambda n=1: None
+        return self.progress.task(label, total)
+
+    # ------------------------------------------------------------ steps
+    def step_init(self) -> None:
+        """Alg. 1 before any model: N_0 exploration runs of T_0 steps, with emergency stops."""
+        c = self.cfg
+        steps = c.init_steps or self.steps
+        done = sum(1 for _, _, meta in self.run.iter_runs() if meta.get("phase") == "init")
+        tick = self._tick("initial data (random controls)", c.n_init_runs)
+        tick(done)
+        system = self.robot.make_system()
+        try:
+            for i in range(done, c.n_init_runs):
+                rng = np.random.default_rng([*step_seed(c.seed, 0, "init"), i])
+                x0 = system.sample_initial_state(rng)
+                e = c.explore
+                ctrl = Exploration(self.robot, rng, e.amplitude, e.correlation, e.distribution, e.centre)
+                ep = run_episode(system, self.robot, x0, steps, ctrl, self.spec.barriers, None, c.emergency_stop)
+                self.run.append_run(ep.states, ep.controls, phase="init", cycle=0, index=i,
+                                    estop_step=ep.estop_step)
+                tick(1)
+        finally:
+            system.close()
+        n = sum(len(c) for _, c, _ in self.run.iter_runs())
+        self.run.log("init_data", runs=c.n_init_runs, transitions=n)
+
+    def step_model(self, k: int) -> dict[str, Any]:
+        data = self.transitions()
+        model = self.load_model(k - 1) if k > 1 else self.new_model()
+        model.to(self.cfg.device)
+        tick = self._tick(f"cycle {k}: model ({len(data)} transitions)", self.cfg.model.max_epochs)
+        stats = train_model(model, _to(data, self.cfg.device), self.cfg.model, lambda *a: tick(1),
+                            generator=torch_generator(self.cfg.seed, k, "model"))
+        model.cpu()
+        atomic_save_torch(self.run.cycle_dir(k) / "model.pt", {"state_dict": model.state_dict(),
+                                                              "transitions": len(data)})
+        stats = {k_: v for k_, v in stats.items() if isinstance(v, (int, float, str, bool))}
+        self.run.log("model", cycle=k, transitions=len(data), **stats)
+        return stats
+
+    def step_policy(self, k: int) -> dict[str, Any]:
+        from stlctl.learn.improve import improve_policy, pool_sampler
+
+        model = self.load_model(k)
+        policy = self.load_policy(k - 1) if k > 1 else self.new_policy()
+        if k == 1:  # input standardisation from the first data set, then fixed (warm starts stay valid)
+            data = self.transitions()
+            policy.set_normalisation(data.X.mean(0), data.X.std(0), self.cfg.policy.min_std)
+        tick = self._tick(f"cycle {k}: policy", self.cfg.improve.max_iterations)
+        stats = improve_policy(policy, model, self.spec, self.robot, pool_sampler(self.initial_state_pool(k)),
+                               self.cfg.improve, progress=lambda *a: tick(1),
+                               generator=torch_generator(self.cfg.seed, k, "policy"),
+                               rng=np.random.default_rng(step_seed(self.cfg.seed, k, "policy")))
+        atomic_save_torch(self.run.cycle_dir(k) / "policy.pt", {"state_dict": policy.state_dict()})
+        curve = stats.pop("curve", None)
+        if curve is not None:
+            atomic_write_text(self.run.cycle_dir(k) / "policy_curve.json", json.dumps(curve, default=float))
+        flat = {k_: v for k_, v in stats.items() if isinstance(v, (int, float, str, bool))}
+        self.run.log("policy", cycle=k, **flat)
+        return flat
+
+    def initial_state_pool(self, k: int, size: int = 4096) -> np.ndarray:
+        system = self.robot.make_system()
+        try:
+            rng = np.random.default_rng([*step_seed(self.cfg.seed, k, "policy"), 7])
+            return np.stack([system.sample_initial_state(rng) for _ in range(size)])
+        finally:
+            system.close()
+
+    def step_collect(self, k: int) -> None:
+        """N_s runs of the policy through the filter; every transition appended to the data."""
+        c = self.cfg
+        model, policy = self.load_model(k), self.load_policy(k)
+        done = sum(1 for _, _, m in self.run.iter_runs() if m.get("phase") == "collect" and m.get("cycle") == k)
+        tick = self._tick(f"cycle {k}: collect with filter", c.runs_per_cycle)
+        tick(done)
+        system = self.robot.make_system()
+        ctrl, filt = PolicyController(policy), self.make_filter(model, k, "collect")
+        try:
+            for i in range(done, c.runs_per_cycle):
+                rng = np.random.default_rng([*step_seed(c.seed, k, "collect"), i])
+                ep = run_episode(system, self.robot, system.sample_initial_state(rng), self.steps, ctrl,
+                                 self.spec.barriers, filt, c.emergency_stop)
+                self.run.append_run(ep.states, ep.controls, phase="collect", cycle=k, index=i,
+                                    estop_step=ep.estop_step)
+                tick(1)
+        finally:
+            system.close()
+
+    def step_eval(self, k: int, episodes: int | None = None) -> dict[str, Any]:
+        model, policy = self.load_model(k), self.load_policy(k)
+        n = episodes or self.cfg.eval_episodes
+        tick = self._tick(f"cycle {k}: evaluate ({n} starts x 2)", 2 * n)
+        res = evaluate(self.spec, self.robot, lambda: PolicyController(policy), lambda: self.make_filter(model, k, "eval"),
+                       n, int(np.random.SeedSequence(step_seed(self.cfg.seed, k, "eval")).generate_state(1)[0]),
+                       self.cfg.emergency_stop, tick)
+        episodes_ = res.pop("_episodes")
+        runs = list(self.run.iter_runs())
+        res.update(cycle=k, system_runs=len(runs), transitions=int(sum(len(c) for _, c, _ in runs)))
+        pol = [m for m in self.run.metrics() if m.get("event") == "policy" and m.get("cycle") == k]
+        if pol and "predicted_success" in pol[-1]:
+            res["predicted_success"] = pol[-1]["predicted_success"]
+        atomic_write_text(self.run.cycle_dir(k) / "eval.json", json.dumps(res, indent=2))
+        self.run.log("eval", **res)
+        self._plots(k, episodes_)
+        return res
+
+    def _plots(self, k: int, episodes: dict[str, list[Any]]) -> None:
+        from stlctl.evaluate import robustness_of
+        from stlctl.plots import plot_corrections, plot_trajectories
+
+        for mode, eps in episodes.items():
+            states = np.stack([e.held(self.steps) for e in eps])
+            ok = robustness_of(self.spec, self.robot, states) > 0
+            plot_trajectories(self.spec, self.robot, states, ok, self.run.path / "plots" / f"cycle{k:03d}_{mode}.png",
+                              f"cycle {k}, {'with' if mode == 'cbf' else 'without'} filter: {ok.mean():.0%} satisfied")
+            if mode == "cbf":
+                plot_corrections([e.filter_infos for e in eps], self.run.path / "plots" / f"cycle{k:03d}_cbf_corrections.png")
+
+    # ------------------------------------------------------------ the loop
+    def plan(self) -> list[tuple[str, int]]:
+        out = [("init", 0)]
+        for k in range(1, self.cfg.cycles + 1):
+            out += [("model", k), ("policy", k), ("collect", k), ("eval", k)]
+        return out
+
+    def train(self, on_eval: Callable[[dict[str, Any]], None] | None = None) -> None:
+        for step, k in self.plan():
+            name = f"{step}:{k}"
+            if self.run.is_done(name):
+                continue
+            t0 = time.perf_counter()
+            if step == "init":
+                self.step_init()
+            elif step == "model":
+                self.step_model(k)
+            elif step == "policy":
+                self.step_policy(k)
+            elif step == "collect":
+                self.step_collect(k)
+            else:
+                res = self.step_eval(k)
+                if on_eval is not None:
+                    on_eval(res)
+            dt = time.perf_counter() - t0
+            self.timings[step] = self.timings.get(step, 0.0) + dt
+            self.run.log("step", step=step, cycle=k, seconds=round(dt, 3))
+            self.run.mark_done(name)
+
+
+def _to(data: Transitions, device: str) -> Transitions:
+    return Transitions(data.X.to(device), data.U.to(device), data.Xn.to(device))

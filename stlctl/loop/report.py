@@ -1,0 +1,56 @@
+"""``report.md``: the per-cycle table in the paper's form (Table I), from the cycles' eval.json."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from stlctl.runs import RunDir, atomic_write_text
+
+HEADER = ("| cycle | w/ CBF success | w/ CBF unsafe | w/ CBF mean rho | w/o CBF success | w/o CBF unsafe "
+          "| w/o CBF mean rho | predicted success | system runs | transitions |")
+
+
+def cycle_rows(run: RunDir) -> list[dict[str, Any]]:
+    rows = []
+    for d in sorted((run.path / "cycles").glob("[0-9][0-9][0-9]")):
+        p = d / "eval.json"
+        if p.exists():
+            rows.append(json.loads(p.read_text()))
+    return rows
+
+
+def _pct(x: float | None) -> str:
+    return "-" if x is None else f"{100 * x:.0f}%"
+
+
+def table_markdown(rows: list[dict[str, Any]]) -> str:
+    lines = [HEADER, "|" + "---|" * (HEADER.count("|") - 1)]
+    for r in rows:
+        c, n = r.get("cbf", {}), r.get("no_cbf", {})
+        lines.append(
+            f"| {r['cycle']} | {_pct(c.get('success_rate'))} | {_pct(c.get('unsafe_rate'))} | "
+            f"{c.get('mean_robustness', float('nan')):+.4f} | {_pct(n.get('success_rate'))} | "
+            f"{_pct(n.get('unsafe_rate'))} | {n.get('mean_robustness', float('nan')):+.4f} | "
+            f"{_pct(r.get('predicted_success'))} | {r.get('system_runs', '-')} | {r.get('transitions', '-')} |")
+    return "\n".join(lines)
+
+
+def write_report(run: RunDir, title: str, timings: dict[str, float] | None = None) -> Path:
+    rows = cycle_rows(run)
+    parts = [f"# {title}", "", "Evaluation after each cycle on random initial states (classical robustness).", "",
+             table_markdown(rows), ""]
+    if rows:
+        last = rows[-1].get("cbf", {})
+        parts += [f"Per-step execution (last cycle, with filter): policy {last.get('policy_ms_median', 0):.3f} ms "
+                  f"median; filter {last.get('filter_ms_median', 0):.3f} ms median, "
+                  f"{last.get('filter_ms_p99', 0):.3f} ms p99; infeasible filter steps "
+                  f"{last.get('infeasible_steps', 0)}.", ""]
+    if timings:
+        parts += ["Wall time per phase: " + ", ".join(f"{k} {v:.1f} s" for k, v in timings.items()), ""]
+    plots = sorted((run.path / "plots").glob("*.png"))
+    parts += [f"![{p.stem}](plots/{p.name})" for p in plots]
+    path = run.path / "report.md"
+    atomic_write_text(path, "\n".join(parts) + "\n")
+    return path
