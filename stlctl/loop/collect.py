@@ -81,8 +81,10 @@ class Exploration:
     def __call__(self, x: np.ndarray, t: int) -> np.ndarray:
         if t > 0:
             self.z = self.r * self.z + np.sqrt(1.0 - self.r ** 2) * self._noise()
-        # sqrt(3) scaling makes amplitude 1 + uniform white noise span exactly the box
-        return np.clip(self.mid + self.amp * self.half * self.z / np.sqrt(3.0), self.low, self.high)
+        # z / sqrt(3) is in [-1, 1] for white uniform noise; correlated or Gaussian noise can leave
+        # it, so clip: the amplitude is a hard bound on the excursion from the centre.
+        w = np.clip(self.z / np.sqrt(3.0), -1.0, 1.0)
+        return np.clip(self.mid + self.amp * self.half * w, self.low, self.high)
 
 
 def barrier_values(barriers: tuple[Barrier, ...], robot: RobotSpec, x: np.ndarray, t: int) -> np.ndarray:

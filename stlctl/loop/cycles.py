@@ -41,10 +41,21 @@ def step_seed(seed: int, cycle: int, step: str) -> list[int]:
     return [int(seed), int(cycle), STEP_IDS[step]]
 
 
+def seed_int(seed: int, cycle: int, step: str) -> int:
+    return int(np.random.SeedSequence(step_seed(seed, cycle, step)).generate_state(1)[0])
+
+
 def torch_generator(seed: int, cycle: int, step: str) -> torch.Generator:
     g = torch.Generator()
-    g.manual_seed(int(np.random.SeedSequence(step_seed(seed, cycle, step)).generate_state(1)[0]))
+    g.manual_seed(seed_int(seed, cycle, step))
     return g
+
+
+def seed_everything(seed: int, cycle: int, step: str) -> None:
+    """The one place that seeds the global RNGs (network initialisation, nn.Dropout) per step, so
+    a step gives the same result whether the run was interrupted before it or not."""
+    torch.manual_seed(seed_int(seed, cycle, step))
+    np.random.seed(seed_int(seed, cycle, step) % 2**32)
 
 
 class PolicyController:
@@ -120,6 +131,7 @@ class Trainer:
     # ------------------------------------------------------------ steps
     def step_init(self) -> None:
         """Alg. 1 before any model: N_0 exploration runs of T_0 steps, with emergency stops."""
+        seed_everything(self.cfg.seed, 0, "init")
         c = self.cfg
         steps = c.init_steps or self.steps
         done = sum(1 for _, _, meta in self.run.iter_runs() if meta.get("phase") == "init")
@@ -142,6 +154,7 @@ class Trainer:
         self.run.log("init_data", runs=c.n_init_runs, transitions=n)
 
     def step_model(self, k: int) -> dict[str, Any]:
+        seed_everything(self.cfg.seed, k, "model")
         data = self.transitions()
         model = self.load_model(k - 1) if k > 1 else self.new_model()
         model.to(self.cfg.device)
@@ -156,6 +169,7 @@ class Trainer:
         return stats
 
     def step_policy(self, k: int) -> dict[str, Any]:
+        seed_everything(self.cfg.seed, k, "policy")
         from stlctl.learn.improve import improve_policy, pool_sampler
 
         model = self.load_model(k)
@@ -186,6 +200,7 @@ class Trainer:
 
     def step_collect(self, k: int) -> None:
         """N_s runs of the policy through the filter; every transition appended to the data."""
+        seed_everything(self.cfg.seed, k, "collect")
         c = self.cfg
         model, policy = self.load_model(k), self.load_policy(k)
         done = sum(1 for _, _, m in self.run.iter_runs() if m.get("phase") == "collect" and m.get("cycle") == k)
@@ -205,6 +220,7 @@ class Trainer:
             system.close()
 
     def step_eval(self, k: int, episodes: int | None = None) -> dict[str, Any]:
+        seed_everything(self.cfg.seed, k, "eval")
         model, policy = self.load_model(k), self.load_policy(k)
         n = episodes or self.cfg.eval_episodes
         tick = self._tick(f"cycle {k}: evaluate ({n} starts x 2)", 2 * n)

@@ -9,8 +9,8 @@ Format::
 
     name: unicycle
     system: fleet                 # a registered System
-    dt: 0.3333333333              # seconds per control step (or "1/3")
-    substeps: 80                  # physics steps per control step
+    dt: "1/3"                     # seconds per control step (a number or a fraction)
+    substeps: 40                  # physics steps per control step
     state: [px, py, s, c]
     controls:                     # ordered: name -> box
       v:     {low: 0.0, high: 0.75}
@@ -179,13 +179,17 @@ class _Validator:
         for key in ("scene", "params", "train"):
             if not isinstance(self.raw.get(key, {}), dict):
                 raise self.err(key, "expected a mapping")
-        return RobotSpec(
+        robot = RobotSpec(
             name=str(self.raw.get("name", self.path.stem)), path=self.path, system=system, dt=dt,
             substeps=substeps, state_names=states, control_names=cnames, u_low=low, u_high=high,
             init=init, signals=signals, sincos_pairs=sincos, scene=dict(self.raw.get("scene", {})),
             params=dict(self.raw.get("params", {})), train=dict(self.raw.get("train", {})),
             description=str(self.raw.get("description", "")),
         )
+        check = getattr(registry[system], "check_descriptor", None)
+        if check is not None:  # system-specific keys (scene, init) are checked at load, not at first use
+            check(robot)
+        return robot
 
     def _names(self, key: str) -> tuple[str, ...]:
         names = self.need(key)
@@ -205,7 +209,8 @@ class _Validator:
             key = f"controls.{name}"
             if not isinstance(box, dict) or "low" not in box or "high" not in box:
                 raise self.err(key, "expected {low: number, high: number}")
-            lo, hi = _number(self.path, f"{key}.low", box["low"]), _number(self.path, f"{key}.high", box["high"])
+            lo = _number(self.path, f"{key}.low", box["low"])
+            hi = _number(self.path, f"{key}.high", box["high"])
             if lo > hi:
                 raise self.err(key, f"low > high ({lo} > {hi})")
             low.append(lo)
@@ -221,7 +226,8 @@ class _Validator:
                 vals = init[key]
                 if not isinstance(vals, list) or len(vals) != n:
                     got = len(vals) if isinstance(vals, list) else type(vals).__name__
-                    raise self.err(f"init.{key}", f"expected a list of {n} numbers (one per state), got {got}")
+                    raise self.err(f"init.{key}", f"expected a list of {n} numbers (one per state), "
+                                   f"got {got}")
                 init[key] = [_number(self.path, f"init.{key}[{i}]", v) for i, v in enumerate(vals)]
         if "low" in init and "high" in init:
             for i, (lo, hi) in enumerate(zip(init["low"], init["high"], strict=True)):
@@ -251,25 +257,29 @@ class _Validator:
         for name, spec in sigs.items():
             key = f"signals.{name}"
             if not isinstance(spec, dict) or len(set(spec) & {"state", "slice", "map"}) != 1:
-                raise self.err(key, "expected exactly one of {state: [names]}, {slice: [start, stop]}, {map: NAME}")
+                raise self.err(key, "expected exactly one of {state: [names]}, {slice: [start, stop]}, "
+                               "{map: NAME}")
             if "state" in spec:
                 comps = spec["state"] if isinstance(spec["state"], list) else [spec["state"]]
                 bad = [c for c in comps if c not in states]
                 if bad:
-                    raise self.err(f"{key}.state", f"unknown state {bad[0]!r} (states: {', '.join(states)})")
+                    raise self.err(f"{key}.state",
+                                   f"unknown state {bad[0]!r} (states: {', '.join(states)})")
                 idx = [states.index(c) for c in comps]
                 out[name] = SignalDef(name, len(idx), _index_fn(idx), f"state[{', '.join(comps)}]")
             elif "slice" in spec:
                 sl = spec["slice"]
                 if (not isinstance(sl, list) or len(sl) != 2 or not all(isinstance(v, int) for v in sl)
                         or not 0 <= sl[0] < sl[1] <= len(states)):
-                    raise self.err(f"{key}.slice", f"expected [start, stop] with 0 <= start < stop <= {len(states)}")
+                    raise self.err(f"{key}.slice",
+                                   f"expected [start, stop] with 0 <= start < stop <= {len(states)}")
                 idx = list(range(sl[0], sl[1]))
-                out[name] = SignalDef(name, len(idx), _index_fn(idx), f"state[{sl[0]}:{sl[1]}]")
+                out[name] = SignalDef(name, len(idx), _index_fn(idx), f"state[{sl[0]}:{sl[1]}]")  # noqa: E501
             else:
                 mname = spec["map"]
                 if mname not in maps:
-                    raise self.err(f"{key}.map", f"unknown signal map {mname!r} (known: {', '.join(sorted(maps))})")
+                    known = ", ".join(sorted(maps))
+                    raise self.err(f"{key}.map", f"unknown signal map {mname!r} (known: {known})")
                 args = {k: v for k, v in spec.items() if k != "map"}
                 try:
                     dim, fn = maps[mname].make(self.raw.get("params", {}) or {}, **args)

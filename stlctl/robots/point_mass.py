@@ -1,0 +1,75 @@
+"""A planar point mass: the smallest, fastest system, for tests and examples.
+
+State ``x = [px, py, vx, vy]``, control ``u = [ax, ay]`` (clipped to the descriptor's box), held
+constant over the control period ``dt`` (zero-order hold). The double integrator is integrated
+exactly, so there are no substeps and no integration error:
+
+    p' = p + v dt + a dt^2 / 2,        v' = v + a dt
+
+i.e. ``x' = A x + B u`` with ``A = [[I, dt I], [0, I]]`` and ``B = [[dt^2/2 I], [dt I]]``.
+Optional ``params.damping`` c (1/s) adds linear drag ``dv/dt = a - c v``, also integrated exactly.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from stlctl.robots.descriptor import DescriptorError
+from stlctl.robots.system import System, register_system
+
+
+def transition_matrices(dt: float, damping: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Exact ZOH discretisation ``(A, B)`` of ``dp = v, dv = a - c v`` over ``dt``."""
+    if damping > 0.0:
+        e = math.exp(-damping * dt)
+        pv, vv = (1 - e) / damping, e                      # p gains pv * v0, v decays to e * v0
+        pa, va = (dt - pv) / damping, (1 - e) / damping    # response to a constant a
+    else:
+        pv, vv, pa, va = dt, 1.0, dt * dt / 2, dt
+    eye = np.eye(2)
+    a = np.block([[eye, pv * eye], [np.zeros((2, 2)), vv * eye]])
+    b = np.vstack([pa * eye, va * eye])
+    return a, b
+
+
+@register_system("point_mass")
+class PointMass(System):
+    """Exact double integrator in the plane; ``reset``/``step`` cost a few microseconds."""
+
+    def __init__(self, robot: Any) -> None:
+        super().__init__(robot)
+        self.a, self.b = transition_matrices(self.dt, self.check_descriptor(robot))
+        self.x = np.zeros(4)
+
+    @classmethod
+    def check_descriptor(cls, robot: Any) -> float:
+        """Validate sizes and ``params``; returns the damping."""
+        if robot.n_state != 4:
+            raise DescriptorError(robot.path, "state",
+                                  f"point_mass needs 4 states [px, py, vx, vy], got {robot.n_state}")
+        if robot.n_control != 2:
+            raise DescriptorError(robot.path, "controls",
+                                  f"point_mass needs 2 controls [ax, ay], got {robot.n_control}")
+        unknown = sorted(set(robot.params) - {"damping"})
+        if unknown:
+            raise DescriptorError(robot.path, f"params.{unknown[0]}",
+                                  "unknown point_mass parameter (known: damping)")
+        damping = robot.params.get("damping", 0.0)
+        if not isinstance(damping, (int, float)) or isinstance(damping, bool) or damping < 0:
+            raise DescriptorError(robot.path, "params.damping", f"expected a number >= 0, got {damping!r}")
+        return float(damping)
+
+    def reset(self, x0: np.ndarray) -> np.ndarray:
+        x0 = np.asarray(x0, dtype=np.float64)
+        if x0.shape != (4,) or not np.all(np.isfinite(x0)):
+            raise ValueError(f"point_mass state must be 4 finite numbers, got shape {x0.shape}")
+        self.x = x0.copy()
+        return self.x.copy()
+
+    def step(self, u: np.ndarray) -> np.ndarray:
+        u = np.minimum(np.maximum(np.asarray(u, dtype=np.float64), self.u_low), self.u_high)
+        self.x = self.a @ self.x + self.b @ u
+        return self.x.copy()

@@ -1,0 +1,154 @@
+"""Robot descriptor errors name the file, the key and what is wrong."""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+from stlctl.robots.descriptor import DescriptorError, load_robot
+
+GOOD: dict[str, Any] = {
+    "name": "pm",
+    "system": "point_mass",
+    "dt": 0.25,
+    "state": ["px", "py", "vx", "vy"],
+    "controls": {"ax": {"low": -1.0, "high": 1.0}, "ay": {"low": -1.0, "high": 1.0}},
+    "init": {"low": [0, 0, 0, 0], "high": [1, 1, 0, 0]},
+    "signals": {"p": {"state": ["px", "py"]}},
+}
+
+FLEET: dict[str, Any] = {
+    "name": "one",
+    "system": "fleet",
+    "dt": "1/3",
+    "substeps": 40,
+    "state": ["px", "py", "s", "c"],
+    "controls": {"v": {"low": 0.0, "high": 0.75}, "omega": {"low": -1.5, "high": 1.5}},
+    "init": {"robots": [{"region": "start", "heading_deg": [-30, 30]}]},
+    "signals": {"p": {"state": ["px", "py"]}},
+    "scene": {"arena": {"lo": [0, 0], "hi": [4, 3]}, "regions": {"start": {"lo": [0.5, 0.5], "hi": [1, 1]}}},
+}
+
+
+def _write(tmp_path: Path, data: dict[str, Any], name: str = "bad.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def _error(tmp_path: Path, data: dict[str, Any], make_system: bool = False) -> str:
+    path = _write(tmp_path, data)
+    with pytest.raises(DescriptorError) as info:
+        robot = load_robot(path)
+        if make_system:
+            robot.make_system().close()
+    message = str(info.value)
+    assert message.startswith(f"{path}: "), message  # the file comes first
+    return message
+
+
+def _edit(base: dict[str, Any], path: str, value: Any) -> dict[str, Any]:
+    """A deep copy of ``base`` with ``a.b.c`` set (or deleted when ``value`` is ...)."""
+    data = copy.deepcopy(base)
+    *parents, last = path.split(".")
+    node = data
+    for key in parents:
+        node = node[key]
+    if value is ...:
+        del node[last]
+    else:
+        node[last] = value
+    return data
+
+
+def test_good_descriptors_load(tmp_path):
+    assert load_robot(_write(tmp_path, GOOD, "pm.yaml")).n_state == 4
+    robot = load_robot(_write(tmp_path, FLEET, "one.yaml"))
+    system = robot.make_system()
+    try:
+        assert system.n == 1
+    finally:
+        system.close()
+
+
+def test_unknown_system(tmp_path):
+    msg = _error(tmp_path, _edit(GOOD, "system", "hovercraft"))
+    assert "system: unknown system 'hovercraft'" in msg
+    assert "point_mass" in msg and "fleet" in msg  # lists what is registered
+
+
+def test_wrong_vector_length(tmp_path):
+    msg = _error(tmp_path, _edit(GOOD, "init.low", [0, 0, 0]))
+    assert "init.low: expected a list of 4 numbers (one per state), got 3" in msg
+
+
+def test_low_greater_than_high(tmp_path):
+    msg = _error(tmp_path, _edit(GOOD, "controls.ay", {"low": 2.0, "high": -1.0}))
+    assert "controls.ay: low > high (2.0 > -1.0)" in msg
+    msg = _error(tmp_path, _edit(GOOD, "init.high", [1, -1, 0, 0]))
+    assert "init.low[1]: low > high" in msg
+
+
+@pytest.mark.parametrize("key", ["system", "dt", "state", "controls", "init", "signals"])
+def test_missing_key(tmp_path, key):
+    msg = _error(tmp_path, _edit(GOOD, key, ...))
+    assert f"{key}: missing required key" in msg
+
+
+def test_unknown_signal_map(tmp_path):
+    msg = _error(tmp_path, _edit(GOOD, "signals.p", {"map": "teleport"}))
+    assert "signals.p.map: unknown signal map 'teleport'" in msg
+    assert "fleet_heading" in msg  # lists the known maps
+
+
+def test_bad_signal_map_arguments(tmp_path):
+    msg = _error(tmp_path, _edit(FLEET, "signals.h", {"map": "fleet_heading", "robot": 0}))
+    assert "signals.h: bad arguments for map 'fleet_heading'" in msg and "robot" in msg
+
+
+# ---------------------------------------------------------------- checks made by the fleet system
+
+
+def test_fleet_state_size_must_match_robots(tmp_path):
+    data = _edit(FLEET, "params", {"n_robots": 2})
+    msg = _error(tmp_path, data, make_system=True)
+    assert "state: a fleet of 2 needs 8 states" in msg
+
+
+def test_fleet_start_entries(tmp_path):
+    msg = _error(tmp_path, _edit(FLEET, "init.robots", []), make_system=True)
+    assert "init.robots: expected a list of 1 start entries, got 0" in msg
+    msg = _error(tmp_path, _edit(FLEET, "init.robots", [{"region": "garage"}]), make_system=True)
+    assert "init.robots[0].region: unknown scene region 'garage'" in msg and "start" in msg
+    bad_heading = [{"region": "start", "heading_deg": [30, -30]}]
+    msg = _error(tmp_path, _edit(FLEET, "init.robots", bad_heading), make_system=True)
+    assert "init.robots[0].heading_deg: expected [low, high] degrees" in msg
+
+
+def test_fleet_scene_regions(tmp_path):
+    msg = _error(tmp_path, _edit(FLEET, "scene.regions.start", {"lo": [1, 1], "hi": [0.5, 2]}),
+                 make_system=True)
+    assert "scene.regions.start.lo[0]: lo must be < hi" in msg
+    msg = _error(tmp_path, _edit(FLEET, "scene.regions.start", {"center": [1, 1, 0], "radius": 1}),
+                 make_system=True)
+    assert "scene.regions.start.center: expected [x, y] (2 numbers)" in msg
+    msg = _error(tmp_path, _edit(FLEET, "params", {"wheel_torgue": 0.3}), make_system=True)
+    assert "params.wheel_torgue: unknown fleet parameter" in msg
+    msg = _error(tmp_path, _edit(FLEET, "init.min_separation", 0.2), make_system=True)
+    assert "init.min_separation: expected a number >= 0.3485" in msg
+
+
+def test_system_checks_run_without_starting_the_simulation(tmp_path):
+    from stlctl.robots.fleet import Fleet
+    from stlctl.robots.point_mass import PointMass
+
+    robot = load_robot(_write(tmp_path, _edit(FLEET, "init.robots", [{"box": {"lo": [0, 0], "hi": [0, 1]}}])))
+    with pytest.raises(DescriptorError, match=r"init\.robots\[0\]\.box\.lo\[0\]: lo must be < hi"):
+        Fleet.check_descriptor(robot)
+    robot = load_robot(_write(tmp_path, _edit(GOOD, "params", {"damping": -1})))
+    with pytest.raises(DescriptorError, match=r"params\.damping: expected a number >= 0"):
+        PointMass.check_descriptor(robot)
