@@ -39,11 +39,10 @@ from typing import Any
 
 import numpy as np
 import pybullet as pb
-from pybullet_utils import bullet_client
 
 from stlctl.robots import baxter_kinematics as kin  # noqa: F401 - registers the signal maps
 from stlctl.robots.baxter_kinematics import JOINT_NAMES, TOOL_LINK, URDF_PATH
-from stlctl.robots.system import System, register_system
+from stlctl.robots.system import System, direct_client, register_system
 
 N_JOINTS = len(JOINT_NAMES)
 
@@ -62,7 +61,7 @@ class BaxterArm(System):
         if mode not in ("none", "clip_to_effort"):
             raise ValueError(f"baxter: params.total_torque must be none or clip_to_effort, got {mode!r}")
         self.clip_effort = mode == "clip_to_effort"
-        self._pc = bullet_client.BulletClient(connection_mode=pb.DIRECT)
+        self._pc = direct_client()
         c = self._pc
         c.setTimeStep(self.h)
         c.setGravity(0, 0, -float(params.get("gravity", 9.81)))

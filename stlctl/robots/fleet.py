@@ -34,11 +34,10 @@ from typing import Any
 import numpy as np
 import pybullet as p
 import torch
-from pybullet_utils import bullet_client
 
 from stlctl.robots.descriptor import DescriptorError
 from stlctl.robots.ground_scene import Region, parse_region, render_topdown, scene_regions
-from stlctl.robots.system import SignalFn, System, register_signal_map, register_system
+from stlctl.robots.system import SignalFn, System, direct_client, register_signal_map, register_system
 
 URDF = Path(__file__).resolve().parent / "assets" / "create2.urdf"
 WHEEL_RADIUS = 0.036        # m, create2.yaml geometry.wheel_radius
@@ -107,7 +106,7 @@ class Fleet(System):
         super().__init__(robot)
         self.n, self.arena, self.regions, self.starts, self.min_separation, self.params = self._parse(robot)
         self.substeps = robot.substeps
-        self.pb = bullet_client.BulletClient(connection_mode=p.DIRECT)
+        self.pb = direct_client()
         self._build()
 
     @classmethod

@@ -13,8 +13,11 @@ torch so gradients flow from STL robustness back to the policy.
 
 from __future__ import annotations
 
+import os
+import sys
 from abc import ABC, abstractmethod
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -105,7 +108,8 @@ def _load_builtin() -> None:
 
     for mod in ("stlctl.robots.point_mass", "stlctl.robots.baxter", "stlctl.robots.fleet"):
         try:
-            importlib.import_module(mod)
+            with quiet_stdout():
+                importlib.import_module(mod)
         except ModuleNotFoundError as exc:  # a module not written yet must not break the others
             if exc.name != mod:
                 raise
@@ -119,3 +123,36 @@ def systems() -> dict[str, type[System]]:
 def signal_maps() -> dict[str, SignalMap]:
     _load_builtin()
     return dict(_SIGNAL_MAPS)
+
+
+@contextmanager
+def quiet_stdout(fds: tuple[int, ...] = (1, 2)) -> Iterator[None]:
+    """Keep C-level writes to these file descriptors off the terminal (PyBullet prints its build
+    time on import and ``argv[0]=`` on connect; Python-level redirection cannot catch them).
+    Python exceptions still propagate and are printed after the descriptors are restored."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    try:
+        saved = [os.dup(fd) for fd in fds]
+    except OSError:  # no real descriptors (some embedded runners): nothing to silence
+        yield
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        for fd in fds:
+            os.dup2(devnull, fd)
+        yield
+    finally:
+        for fd, old in zip(fds, saved, strict=True):
+            os.dup2(old, fd)
+            os.close(old)
+        os.close(devnull)
+
+
+def direct_client():  # noqa: ANN201 - pybullet_utils.bullet_client.BulletClient
+    """A PyBullet DIRECT client (its own physics server), started quietly."""
+    with quiet_stdout():
+        import pybullet as pb
+        from pybullet_utils import bullet_client
+
+        return bullet_client.BulletClient(connection_mode=pb.DIRECT)
