@@ -46,13 +46,14 @@ def _progress() -> Iterator[RichProgress]:
 @contextmanager
 def _loop_errors(run_path: Path | None = None) -> Iterator[None]:
     from stlctl.cli import _user_errors
+    from stlctl.learn.checkpoint import CheckpointError
     from stlctl.learn.model import ModelDivergedError
     from stlctl.runs import RunDirError
 
     try:
         with _user_errors():
             yield
-    except (RunDirError, ValueError) as exc:
+    except (RunDirError, CheckpointError, ValueError) as exc:
         err.print(f"error: {exc}", markup=False)
         raise typer.Exit(1) from None
     except ModelDivergedError as exc:

@@ -142,13 +142,9 @@ def test_fleet_scene_regions(tmp_path):
     assert "init.min_separation: expected a number >= 0.3485" in msg
 
 
-def test_system_checks_run_without_starting_the_simulation(tmp_path):
-    from stlctl.robots.fleet import Fleet
-    from stlctl.robots.point_mass import PointMass
-
-    robot = load_robot(_write(tmp_path, _edit(FLEET, "init.robots", [{"box": {"lo": [0, 0], "hi": [0, 1]}}])))
+def test_system_checks_run_at_load_without_starting_the_simulation(tmp_path):
+    # load_robot runs the system's own check_descriptor, so system-specific keys fail at load
     with pytest.raises(DescriptorError, match=r"init\.robots\[0\]\.box\.lo\[0\]: lo must be < hi"):
-        Fleet.check_descriptor(robot)
-    robot = load_robot(_write(tmp_path, _edit(GOOD, "params", {"damping": -1})))
+        load_robot(_write(tmp_path, _edit(FLEET, "init.robots", [{"box": {"lo": [0, 0], "hi": [0, 1]}}])))
     with pytest.raises(DescriptorError, match=r"params\.damping: expected a number >= 0"):
-        PointMass.check_descriptor(robot)
+        load_robot(_write(tmp_path, _edit(GOOD, "params", {"damping": -1})))

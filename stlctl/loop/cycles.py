@@ -19,12 +19,13 @@ import numpy as np
 import torch
 
 from stlctl.evaluate import evaluate
+from stlctl.learn import checkpoint
 from stlctl.learn.model import DynamicsModel, Transitions, train_model
 from stlctl.learn.policy import FastPolicy, LSTMPolicy
 from stlctl.loop.collect import Exploration, run_episode
 from stlctl.loop.config import TrainConfig
 from stlctl.robots.descriptor import RobotSpec
-from stlctl.runs import RunDir, atomic_save_torch, atomic_write_text
+from stlctl.runs import RunDir, atomic_write_text
 from stlctl.safety.cbf import CBFFilter, model_callables
 from stlctl.spec import Spec
 
@@ -109,14 +110,10 @@ class Trainer:
                           p.layers, p.width, p.head_gain)
 
     def load_model(self, k: int) -> DynamicsModel:
-        model = self.new_model()
-        model.load_state_dict(torch.load(self.run.cycle_dir(k) / "model.pt", weights_only=True)["state_dict"])
-        return model.eval()
+        return checkpoint.load_model(self.run.cycle_dir(k) / "model.pt").eval()
 
     def load_policy(self, k: int) -> LSTMPolicy:
-        policy = self.new_policy()
-        policy.load_state_dict(torch.load(self.run.cycle_dir(k) / "policy.pt", weights_only=True)["state_dict"])
-        return policy.eval()
+        return checkpoint.load_policy(self.run.cycle_dir(k) / "policy.pt").eval()
 
     def make_filter(self, model: DynamicsModel, k: int, step: str) -> CBFFilter:
         """The CBF filter on the deterministic model, with moment-matched uncertainty."""
@@ -162,8 +159,7 @@ class Trainer:
         stats = train_model(model, _to(data, self.cfg.device), self.cfg.model, lambda *a: tick(1),
                             generator=torch_generator(self.cfg.seed, k, "model"))
         model.cpu()
-        atomic_save_torch(self.run.cycle_dir(k) / "model.pt", {"state_dict": model.state_dict(),
-                                                              "transitions": len(data)})
+        checkpoint.save(model, self.run.cycle_dir(k) / "model.pt", {"cycle": k, "transitions": len(data)})
         stats = {k_: v for k_, v in stats.items() if isinstance(v, (int, float, str, bool))}
         self.run.log("model", cycle=k, transitions=len(data), **stats)
         return stats
@@ -177,12 +173,13 @@ class Trainer:
         if k == 1:  # input standardisation from the first data set, then fixed (warm starts stay valid)
             data = self.transitions()
             policy.set_normalisation(data.X.mean(0), data.X.std(0), self.cfg.policy.min_std)
+            del data
         tick = self._tick(f"cycle {k}: policy", self.cfg.improve.max_iterations)
         stats = improve_policy(policy, model, self.spec, self.robot, pool_sampler(self.initial_state_pool(k)),
                                self.cfg.improve, progress=lambda *a: tick(1),
                                generator=torch_generator(self.cfg.seed, k, "policy"),
                                rng=np.random.default_rng(step_seed(self.cfg.seed, k, "policy")))
-        atomic_save_torch(self.run.cycle_dir(k) / "policy.pt", {"state_dict": policy.state_dict()})
+        checkpoint.save(policy, self.run.cycle_dir(k) / "policy.pt", {"cycle": k})
         curve = stats.pop("curve", None)
         if curve is not None:
             atomic_write_text(self.run.cycle_dir(k) / "policy_curve.json", json.dumps(curve, default=float))
