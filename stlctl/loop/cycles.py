@@ -180,9 +180,9 @@ class Trainer:
                                generator=torch_generator(self.cfg.seed, k, "policy"),
                                rng=np.random.default_rng(step_seed(self.cfg.seed, k, "policy")))
         checkpoint.save(policy, self.run.cycle_dir(k) / "policy.pt", {"cycle": k})
-        curve = stats.pop("curve", None)
-        if curve is not None:
-            atomic_write_text(self.run.cycle_dir(k) / "policy_curve.json", json.dumps(curve, default=float))
+        curves = {key: stats.pop(key) for key in ("val_curve", "objective", "objective_ema", "grad_norm")
+                  if isinstance(stats.get(key), list)}
+        atomic_write_text(self.run.cycle_dir(k) / "policy_curve.json", json.dumps(_finite(curves)))
         flat = {k_: v for k_, v in stats.items() if isinstance(v, (int, float, str, bool))}
         self.run.log("policy", cycle=k, **flat)
         return flat
@@ -280,3 +280,14 @@ class Trainer:
 
 def _to(data: Transitions, device: str) -> Transitions:
     return Transitions(data.X.to(device), data.U.to(device), data.Xn.to(device))
+
+
+def _finite(x: Any) -> Any:
+    """NaN/inf (skipped optimiser steps) as null, so the file is strict JSON."""
+    if isinstance(x, float):
+        return x if np.isfinite(x) else None
+    if isinstance(x, (list, tuple)):
+        return [_finite(v) for v in x]
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    return x
