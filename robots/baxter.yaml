@@ -70,3 +70,14 @@ params:
   # 3.4 of the -8 N*m on s1 at q0 and let the arm sag in extended postures (the scripted
   # reference then fails from 22 of 100 initial states instead of 0). Unclipped, |g + u| <= 64 N*m.
   total_torque: none
+
+# Learning defaults for this robot (stlctl train); everything else is the paper's Baxter column.
+train:
+  run_steps: 36
+  # Uniform random torques in the full box (the paper's first data) end every run in an
+  # emergency stop after a median 6 steps (1 s): the gravity-compensated arm is close to a double
+  # integrator and white torque noise flings it into the table or the body plane. Measured over
+  # 15 runs each: amplitude 1 -> 0% of runs reach 36 steps, 0.3 -> 7%, 0.05 with correlation 0.9
+  # -> 47%. The amplitude adapts run by run to let half of the runs finish (see ExploreConfig).
+  explore:
+    target_survival: 0.5

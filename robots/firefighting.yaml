@@ -74,3 +74,10 @@ params:
 
 train:
   run_steps: 45
+  # The paper's fire-fighting column (Table of parameters in shared/reference/paper-notes.md).
+  cycles: 4
+  n_init_runs: 50
+  runs_per_cycle: 20
+  cbf:
+    alpha: 0.5
+    weights: [1.0, 0.03, 1.0, 0.03, 1.0, 0.03]   # 0.03 on each angular speed, as the paper

@@ -138,13 +138,16 @@ def _new_run(spec_path: Path, robot_name: str, run_dir: Path | None, seed: int |
 def train(
     spec: Annotated[Path | None, typer.Argument(help="The .stl file (omit with --resume).")] = None,
     robot: RobotOpt = None,
-    run_dir: Annotated[Path | None, typer.Option("--run", help="Run directory (default runs/<date>_<spec>_<robot>_s<seed>).")] = None,
+    run_dir: Annotated[Path | None, typer.Option(
+        "--run", help="Run directory (default runs/<date>_<spec>_<robot>_s<seed>).")] = None,
     cycles: Annotated[int | None, typer.Option(help="Cycles of model -> policy -> collect -> evaluate.")] = None,
     seed: Annotated[int | None, typer.Option(help="Seed of everything; the same seed gives the same numbers.")] = None,
     device: Annotated[str | None, typer.Option(help="cpu or cuda (model and policy training).")] = None,
-    resume: Annotated[Path | None, typer.Option(help="Continue this run directory from its last finished step.")] = None,
+    resume: Annotated[Path | None, typer.Option(
+        help="Continue this run directory from its last finished step.")] = None,
     force: Annotated[bool, typer.Option(help="Replace an existing run directory.")] = False,
-    sets: Annotated[list[str] | None, typer.Option("--set", help="Override a setting, e.g. --set improve.n_rollouts=100 "
+    sets: Annotated[list[str] | None, typer.Option("--set", help="Override a setting, e.g. --set improve.n_rollouts=100"
+                                                   " "
                                                    "(see config.yaml of a run for all keys).")] = None,
 ) -> None:
     """The whole loop: initial data, then cycles of model -> policy -> collect (with the CBF filter) ->
@@ -282,7 +285,8 @@ def _evaluate_only(tr: Any, k: int, episodes: int) -> dict[str, Any]:
 
     model, policy = tr.load_model(k), tr.load_policy(k)
     tick = tr._tick(f"evaluate cycle {k}", 2 * episodes)
-    res = evaluate(tr.spec, tr.robot, lambda: PolicyController(policy), lambda: tr.make_filter(model, k, "eval"), episodes,
+    res = evaluate(tr.spec, tr.robot, lambda: PolicyController(policy), lambda: tr.make_filter(model, k, "eval"),
+                   episodes,
                    int(np.random.SeedSequence(step_seed(tr.cfg.seed, k, "eval")).generate_state(1)[0]),
                    tr.cfg.emergency_stop, tick)
     res.pop("_episodes")

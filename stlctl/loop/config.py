@@ -26,12 +26,19 @@ class ExploreConfig:
     unit variance and correlation ``correlation`` between steps; ``amplitude = 1, correlation =
     0`` with ``distribution = uniform`` is the paper's choice. The emergency stop ends a run when a
     safety barrier reaches zero, as in Alg. 1.
+
+    With ``target_survival > 0`` the amplitude adapts from run to run (a Robbins-Monro step on its
+    logarithm: ``log a += 0.5 (survived - target)``), so the first data set is as wide as the robot
+    allows without every run ending in an emergency stop, whatever the robot.
     """
 
     amplitude: float = _f(1.0, "exploration amplitude as a fraction of each control's half range")
     correlation: float = _f(0.0, "step-to-step correlation of the exploration noise (0 = white)")
     distribution: str = _f("uniform", "noise distribution: uniform (paper) or gaussian (clipped to the box)")
     centre: str = _f("box", "centre of exploration: box (middle of the control box) or zero (clipped)")
+    target_survival: float = _f(0.0, "adapt the amplitude run by run so that this share of runs ends without an "
+                                     "emergency stop (0 = keep the amplitude fixed)")
+    min_amplitude: float = _f(0.02, "lower bound of the adapted amplitude")
 
 
 @dataclass(frozen=True)

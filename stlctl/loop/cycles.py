@@ -134,21 +134,35 @@ class Trainer:
         done = sum(1 for _, _, meta in self.run.iter_runs() if meta.get("phase") == "init")
         tick = self._tick("initial data (random controls)", c.n_init_runs)
         tick(done)
+        e = c.explore
+        amp = e.amplitude
+        for _, _, meta in self.run.iter_runs():  # a resumed run continues the adaptation where it was
+            if meta.get("phase") == "init":
+                amp = self._adapt(amp, meta.get("estop_step") is None)
         system = self.robot.make_system()
         try:
             for i in range(done, c.n_init_runs):
                 rng = np.random.default_rng([*step_seed(c.seed, 0, "init"), i])
                 x0 = system.sample_initial_state(rng)
-                e = c.explore
-                ctrl = Exploration(self.robot, rng, e.amplitude, e.correlation, e.distribution, e.centre)
+                ctrl = Exploration(self.robot, rng, amp, e.correlation, e.distribution, e.centre)
                 ep = run_episode(system, self.robot, x0, steps, ctrl, self.spec.barriers, None, c.emergency_stop)
                 self.run.append_run(ep.states, ep.controls, phase="init", cycle=0, index=i,
-                                    estop_step=ep.estop_step)
+                                    estop_step=ep.estop_step, amplitude=amp)
+                amp = self._adapt(amp, not ep.estopped)
                 tick(1)
         finally:
             system.close()
-        n = sum(len(c) for _, c, _ in self.run.iter_runs())
-        self.run.log("init_data", runs=c.n_init_runs, transitions=n)
+        runs = [(len(u), m) for _, u, m in self.run.iter_runs() if m.get("phase") == "init"]
+        self.run.log("init_data", runs=len(runs), transitions=sum(n for n, _ in runs),
+                     estops=sum(m.get("estop_step") is not None for _, m in runs),
+                     final_amplitude=amp)
+
+    def _adapt(self, amp: float, survived: bool) -> float:
+        e = self.cfg.explore
+        if e.target_survival <= 0:
+            return amp
+        amp *= float(np.exp(0.5 * (float(survived) - e.target_survival)))
+        return float(np.clip(amp, e.min_amplitude, e.amplitude))
 
     def step_model(self, k: int) -> dict[str, Any]:
         seed_everything(self.cfg.seed, k, "model")
@@ -221,7 +235,8 @@ class Trainer:
         model, policy = self.load_model(k), self.load_policy(k)
         n = episodes or self.cfg.eval_episodes
         tick = self._tick(f"cycle {k}: evaluate ({n} starts x 2)", 2 * n)
-        res = evaluate(self.spec, self.robot, lambda: PolicyController(policy), lambda: self.make_filter(model, k, "eval"),
+        res = evaluate(self.spec, self.robot, lambda: PolicyController(policy),
+                       lambda: self.make_filter(model, k, "eval"),
                        n, int(np.random.SeedSequence(step_seed(self.cfg.seed, k, "eval")).generate_state(1)[0]),
                        self.cfg.emergency_stop, tick)
         episodes_ = res.pop("_episodes")
@@ -245,7 +260,8 @@ class Trainer:
             plot_trajectories(self.spec, self.robot, states, ok, self.run.path / "plots" / f"cycle{k:03d}_{mode}.png",
                               f"cycle {k}, {'with' if mode == 'cbf' else 'without'} filter: {ok.mean():.0%} satisfied")
             if mode == "cbf":
-                plot_corrections([e.filter_infos for e in eps], self.run.path / "plots" / f"cycle{k:03d}_cbf_corrections.png")
+                plot_corrections([e.filter_infos for e in eps],
+                                 self.run.path / "plots" / f"cycle{k:03d}_cbf_corrections.png")
 
     # ------------------------------------------------------------ the loop
     def plan(self) -> list[tuple[str, int]]:

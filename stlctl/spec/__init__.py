@@ -75,9 +75,11 @@ def parse_spec(text: str, name: str = "<spec>", signals: dict[str, int] | None =
         raise exc.with_source(source) from None
     spec = Spec(source, parsed.task, parsed.safety, formula, dt, parsed.regions, parsed.consts, barriers)
     if max_steps is not None and spec.horizon > max_steps:
-        where = parsed.task_pos if parsed.task is not None and horizon(parsed.task) == spec.horizon else parsed.safety_pos
+        longest_is_task = parsed.task is not None and horizon(parsed.task) == spec.horizon
+        where = parsed.task_pos if longest_is_task else parsed.safety_pos
         raise HorizonTooLongError(f"the formula needs {spec.horizon} steps after t = 0 but a run has only "
-                                  f"{max_steps}", where, "shorten the intervals or lengthen the run").with_source(source)
+                                  f"{max_steps}", where, "shorten the intervals or lengthen the run"
+                                  ).with_source(source)
     return spec
 
 

@@ -152,10 +152,9 @@ def call(fn: str, args: list[Value], pos: Pos, name: str = "") -> Expr | Box | B
     if fn == "dot" and (xs[0].shape != xs[1].shape or xs[0].shape == 0):
         raise ShapeError(f"dot() needs two vectors of the same length, got {describe(xs[0])} and "
                          f"{describe(xs[1])}", pos)
-    if fn in ("min", "max"):
-        if len(xs) > 1 and any(x.shape for x in xs):
-            raise ShapeError(f"{fn}() of several arguments needs scalars", pos,
-                             f"{fn}(v) of one vector takes its {fn}imum component")
+    if fn in ("min", "max") and len(xs) > 1 and any(x.shape for x in xs):
+        raise ShapeError(f"{fn}() of several arguments needs scalars", pos,
+                         f"{fn}(v) of one vector takes its {fn}imum component")
     if all(is_const(x) for x in xs):
         vals = [const_values(x) for x in xs]
         if fn == "abs":
