@@ -24,7 +24,8 @@ lint: $(STAMP)
 	$(BIN)/ruff check .
 
 demo: $(STAMP)
-	$(BIN)/stlctl check specs/baxter_pick_place.stl --robot baxter
+	$(BIN)/stlctl check specs/reach_avoid.stl --robot unicycle
+	$(BIN)/stlctl train specs/reach_avoid.stl --robot unicycle --cycles 3 --force --run runs/demo_reach_avoid_unicycle
 
 bench: $(STAMP)
 	$(BIN)/python -m pip install -q "stlcgpp==0.0.2" graphviz
