@@ -190,7 +190,8 @@ def robots_list(ctx: typer.Context) -> None:
             table.add_row(path.stem, "[red]invalid[/red]", "", "", "", "", str(exc))
             continue
         sigs = ", ".join(f"{n}({s.dim})" if s.dim > 1 else n for n, s in r.signals.items())
-        table.add_row(r.name, r.system, f"{r.dt:.4g}", str(r.n_state), str(r.n_control), sigs, r.description)
+        summary = r.description.split(". ")[0].rstrip(".")  # one line per robot: the first sentence
+        table.add_row(r.name, r.system, f"{r.dt:.4g}", str(r.n_state), str(r.n_control), sigs, summary)
     out.print(table)
 
 

@@ -54,14 +54,15 @@ def _loop_errors(run_path: Path | None = None) -> Iterator[None]:
         with _user_errors():
             yield
     except (RunDirError, CheckpointError, ValueError) as exc:
-        err.print(f"error: {exc}", markup=False)
+        err.print(f"error: {exc}", markup=False, soft_wrap=True)
         raise typer.Exit(1) from None
     except ModelDivergedError as exc:
-        err.print(f"error: {exc}\nThe last finished checkpoint is kept; fix the settings and resume.", markup=False)
+        err.print(f"error: {exc}\nThe last finished checkpoint is kept; fix the settings and resume.",
+                  markup=False, soft_wrap=True)
         raise typer.Exit(1) from None
     except KeyboardInterrupt:
         where = f" with: stlctl train --resume {run_path}" if run_path else ""
-        err.print(f"\ninterrupted; finished steps are saved, continue{where}", markup=False)
+        err.print(f"\ninterrupted; finished steps are saved, continue{where}", markup=False, soft_wrap=True)
         raise typer.Exit(130) from None
 
 
@@ -167,15 +168,17 @@ def train(
             trainer = Trainer(run, s, rob, cfg, prog)
 
             def on_eval(res: dict[str, Any]) -> None:
+                pred = res.get("predicted_success")
+                pred_txt = f"; predicted success under the model {100 * pred:.0f}%" if pred is not None else ""
                 out.print(table_for(res, f"cycle {res['cycle']}: {res['system_runs']} system runs, "
-                                         f"{res['transitions']} transitions"))
+                                         f"{res['transitions']} transitions{pred_txt}"))
                 write_report(run, f"{s.name} on {rob.name}", trainer.timings)
 
             trainer.train(on_eval)
         report = write_report(run, f"{s.name} on {rob.name}", trainer.timings)
     from stlctl.loop.report import cycle_rows, table_markdown
 
-    out.print(table_markdown(cycle_rows(run)), markup=False)
+    out.print(table_markdown(cycle_rows(run)), markup=False, soft_wrap=True)
     out.print(f"report: {report}")
 
 
@@ -293,3 +296,26 @@ def _evaluate_only(tr: Any, k: int, episodes: int) -> dict[str, Any]:
     runs = list(tr.run.iter_runs())
     res.update(system_runs=len(runs), transitions=int(sum(len(c) for _, c, _ in runs)))
     return res
+
+
+@app.command("report")
+def report_cmd(
+    runs: Annotated[list[Path], typer.Argument(help="Run directories (e.g. the same task with several seeds).")],
+) -> None:
+    """Per-cycle tables (Markdown, the paper's Table I form) of one or more runs, and their spread
+    across runs (seeds)."""
+    from stlctl.loop.report import cycle_rows, spread_markdown, table_markdown
+
+    with _loop_errors():
+        from stlctl.runs import RunDir
+
+        opened = [RunDir.open(r) for r in runs]
+        rows = {str(r.path): cycle_rows(r) for r in opened}
+    for path, rs in rows.items():
+        cfg = RunDir(Path(path)).config()
+        seed = (cfg.get("train") or {}).get("seed", "?")
+        out.print(f"\n{path} (seed {seed})", markup=False, soft_wrap=True)
+        out.print(table_markdown(rs), markup=False, soft_wrap=True)
+    if len(rows) > 1:
+        out.print("\nacross runs: mean (min-max)", markup=False, soft_wrap=True)
+        out.print(spread_markdown(list(rows.values())), markup=False, soft_wrap=True)

@@ -189,10 +189,15 @@ class Trainer:
             policy.set_normalisation(data.X.mean(0), data.X.std(0), self.cfg.policy.min_std)
             del data
         tick = self._tick(f"cycle {k}: policy", self.cfg.improve.max_iterations)
+        device = torch.device(self.cfg.device)
+        model.to(device)
+        policy.to(device)
+        gen = torch.Generator(device=device)  # dropout masks are drawn where the model lives
+        gen.manual_seed(seed_int(self.cfg.seed, k, "policy"))
         stats = improve_policy(policy, model, self.spec, self.robot, pool_sampler(self.initial_state_pool(k)),
-                               self.cfg.improve, progress=lambda *a: tick(1),
-                               generator=torch_generator(self.cfg.seed, k, "policy"),
+                               self.cfg.improve, progress=lambda *a: tick(1), generator=gen,
                                rng=np.random.default_rng(step_seed(self.cfg.seed, k, "policy")))
+        policy.cpu()
         checkpoint.save(policy, self.run.cycle_dir(k) / "policy.pt", {"cycle": k})
         curves = {key: stats.pop(key) for key in ("val_curve", "objective", "objective_ema", "grad_norm")
                   if isinstance(stats.get(key), list)}

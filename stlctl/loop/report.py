@@ -54,3 +54,29 @@ def write_report(run: RunDir, title: str, timings: dict[str, float] | None = Non
     path = run.path / "report.md"
     atomic_write_text(path, "\n".join(parts) + "\n")
     return path
+
+
+def spread_markdown(runs: list[list[dict[str, Any]]]) -> str:
+    """Per cycle: mean (min-max) across runs of success, unsafe and mean robustness, both modes."""
+    head = ("| cycle | runs | w/ CBF success | w/ CBF unsafe | w/ CBF mean rho | w/o CBF success | w/o CBF unsafe "
+            "| w/o CBF mean rho | system runs |")
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    cycles = sorted({r["cycle"] for rs in runs for r in rs})
+    for c in cycles:
+        rows = [r for rs in runs for r in rs if r["cycle"] == c]
+
+        def agg(mode: str, key: str, pct: bool, rows: list[dict[str, Any]] = rows) -> str:
+            vals = [r[mode][key] for r in rows if mode in r]
+            if not vals:
+                return "-"
+            lo, hi, mean = min(vals), max(vals), sum(vals) / len(vals)
+            if pct:
+                return f"{100 * mean:.0f}% ({100 * lo:.0f}-{100 * hi:.0f})"
+            return f"{mean:+.4f} ({lo:+.3f}..{hi:+.3f})"
+
+        sr = [r.get("system_runs", 0) for r in rows]
+        lines.append(f"| {c} | {len(rows)} | {agg('cbf', 'success_rate', True)} | {agg('cbf', 'unsafe_rate', True)} | "
+                     f"{agg('cbf', 'mean_robustness', False)} | {agg('no_cbf', 'success_rate', True)} | "
+                     f"{agg('no_cbf', 'unsafe_rate', True)} | {agg('no_cbf', 'mean_robustness', False)} | "
+                     f"{min(sr)}-{max(sr)} |")
+    return "\n".join(lines)
