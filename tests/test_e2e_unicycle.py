@@ -32,7 +32,7 @@ def test_train_then_eval_reach_avoid_on_the_unicycle(tmp_path: Path) -> None:
     res = json.loads((run / "cycles" / "001" / "eval.json").read_text())
     assert res["cbf"]["success_rate"] >= 0.8, res
     assert res["cbf"]["unsafe_rate"] == 0.0, res
-    assert res["system_runs"] == 45
+    assert res["system_runs"] == 40  # 40 random runs; the last cycle collects nothing
 
     r = CliRunner().invoke(app, ["eval", str(run), "--episodes", "10", "--json"])
     assert r.exit_code == 0, r.output

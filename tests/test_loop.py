@@ -20,7 +20,7 @@ from stlctl.spec import load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = ROOT / "specs" / "point_mass_reach.stl"
-TINY = {"n_init_runs": 6, "runs_per_cycle": 2, "eval_episodes": 4, "cycles": 1,
+TINY = {"n_init_runs": 6, "runs_per_cycle": 2, "eval_episodes": 4, "cycles": 2,
         "model": {"hidden": [32, 32], "max_epochs": 5, "batch_size": 64},
         "policy": {"layers": 1, "width": 16},
         "improve": {"n_rollouts": 16, "max_iterations": 8, "min_iterations": 2, "val_size": 16, "val_every": 4}}
@@ -75,11 +75,13 @@ def test_train_small_run_writes_a_complete_run_directory(tmp_path: Path) -> None
     tr.train()
     run = tr.run
     assert run.state()["done"] == [f"{s}:{k}" for s, k in tr.plan()]
-    assert len(run.data_files()) == 6 + 2
+    assert len(run.data_files()) == 6 + 2  # the last cycle collects nothing: no model would use it
     res = json.loads((run.cycle_dir(1) / "eval.json").read_text())
     for mode in ("cbf", "no_cbf"):
         assert 0.0 <= res[mode]["success_rate"] <= 1.0 and 0.0 <= res[mode]["unsafe_rate"] <= 1.0
     assert res["system_runs"] == 8 and res["transitions"] > 0
+    last = json.loads((run.cycle_dir(2) / "eval.json").read_text())
+    assert last["system_runs"] == 8 and not (run.cycle_dir(2) / "collect").exists()
     assert (run.path / "plots" / "cycle001_cbf.png").exists()
     events = [m["event"] for m in run.metrics()]
     assert {"init_data", "model", "policy", "eval"} <= set(events)
@@ -103,13 +105,13 @@ def test_same_seed_same_numbers_and_resume_matches(tmp_path: Path) -> None:
     robot = load_robot(b.run.path / "robot.yaml")
     resumed = Trainer(RunDir.open(b.run.path), load_spec(b.run.path / "spec.stl", robot), robot, b.cfg)
     resumed.train()
-    ea = json.loads((a.run.cycle_dir(1) / "eval.json").read_text())
-    eb = json.loads((b.run.cycle_dir(1) / "eval.json").read_text())
+    ea = json.loads((a.run.cycle_dir(2) / "eval.json").read_text())
+    eb = json.loads((b.run.cycle_dir(2) / "eval.json").read_text())
     for mode in ("cbf", "no_cbf"):
         for key in ("success_rate", "unsafe_rate", "mean_robustness"):
             assert ea[mode][key] == eb[mode][key]
-    pa = torch.load(a.run.cycle_dir(1) / "policy.pt", weights_only=True)["state_dict"]
-    pb = torch.load(b.run.cycle_dir(1) / "policy.pt", weights_only=True)["state_dict"]
+    pa = torch.load(a.run.cycle_dir(2) / "policy.pt", weights_only=True)["state_dict"]
+    pb = torch.load(b.run.cycle_dir(2) / "policy.pt", weights_only=True)["state_dict"]
     assert all(torch.equal(pa[k], pb[k]) for k in pa)
     for (sa, _, _), (sb, _, _) in zip(a.run.iter_runs(), b.run.iter_runs(), strict=True):
         np.testing.assert_array_equal(sa, sb)

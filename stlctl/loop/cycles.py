@@ -270,9 +270,11 @@ class Trainer:
 
     # ------------------------------------------------------------ the loop
     def plan(self) -> list[tuple[str, int]]:
+        """The steps in order. The last cycle collects nothing: no later model would use its data
+        (the paper's accounting: 100 + 4 x 20 = 180 Baxter runs over 5 cycles)."""
         out = [("init", 0)]
         for k in range(1, self.cfg.cycles + 1):
-            out += [("model", k), ("policy", k), ("collect", k), ("eval", k)]
+            out += [("model", k), ("policy", k)] + ([("collect", k)] if k < self.cfg.cycles else []) + [("eval", k)]
         return out
 
     def train(self, on_eval: Callable[[dict[str, Any]], None] | None = None) -> None:
