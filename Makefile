@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install test lint demo bench clean
+.PHONY: install test lint demo demo-small bench clean
 
 $(STAMP): pyproject.toml
 	@command -v $(PY) >/dev/null 2>&1 || { echo "need $(PY) on PATH (or make PY=python3)"; exit 1; }
@@ -23,8 +23,13 @@ test: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check .
 
+# The main job: the paper's fire-fighting case study end to end (about 10 minutes on 2 cores).
 demo: $(STAMP)
-	$(BIN)/stlctl check specs/reach_avoid.stl --robot unicycle
+	$(BIN)/stlctl check specs/firefighting.stl --robot firefighting
+	$(BIN)/stlctl train specs/firefighting.stl --robot firefighting --force --run runs/demo_firefighting
+
+# A smaller task for a first look (about 5 minutes).
+demo-small: $(STAMP)
 	$(BIN)/stlctl train specs/reach_avoid.stl --robot unicycle --cycles 3 --force --run runs/demo_reach_avoid_unicycle
 
 bench: $(STAMP)

@@ -304,7 +304,7 @@ def report_cmd(
 ) -> None:
     """Per-cycle tables (Markdown, the paper's Table I form) of one or more runs, and their spread
     across runs (seeds)."""
-    from stlctl.loop.report import cycle_rows, spread_markdown, table_markdown
+    from stlctl.loop.report import cycle_rows, phase_line, spread_markdown, table_markdown
 
     with _loop_errors():
         from stlctl.runs import RunDir
@@ -316,6 +316,7 @@ def report_cmd(
         seed = (cfg.get("train") or {}).get("seed", "?")
         out.print(f"\n{path} (seed {seed})", markup=False, soft_wrap=True)
         out.print(table_markdown(rs), markup=False, soft_wrap=True)
+        out.print(phase_line(RunDir(Path(path))), markup=False, soft_wrap=True)
     if len(rows) > 1:
         out.print("\nacross runs: mean (min-max)", markup=False, soft_wrap=True)
         out.print(spread_markdown(list(rows.values())), markup=False, soft_wrap=True)

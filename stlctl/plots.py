@@ -101,6 +101,7 @@ def plot_cycles(rows: list[dict[str, Any]], path: Path) -> Path:
     for ax, t in zip(axes, ("success [%]", "unsafe [%]", "mean robustness"), strict=True):
         ax.set_title(t)
         ax.set_xlabel("cycle")
+        ax.set_xticks(cycles)
         ax.grid(alpha=0.3)
         ax.legend()
     axes[2].axhline(0, color="k", lw=0.5)

@@ -257,7 +257,10 @@ class Trainer:
 
     def _plots(self, k: int, episodes: dict[str, list[Any]]) -> None:
         from stlctl.evaluate import robustness_of
-        from stlctl.plots import plot_corrections, plot_trajectories
+        from stlctl.loop.report import cycle_rows
+        from stlctl.plots import plot_corrections, plot_cycles, plot_trajectories
+
+        plot_cycles(cycle_rows(self.run), self.run.path / "plots" / "cycles.png")
 
         for mode, eps in episodes.items():
             states = np.stack([e.held(self.steps) for e in eps])

@@ -80,3 +80,19 @@ def spread_markdown(runs: list[list[dict[str, Any]]]) -> str:
                      f"{agg('no_cbf', 'unsafe_rate', True)} | {agg('no_cbf', 'mean_robustness', False)} | "
                      f"{min(sr)}-{max(sr)} |")
     return "\n".join(lines)
+
+
+def phase_line(run: RunDir) -> str:
+    """Wall time per phase (from metrics.jsonl) and the last cycle's per-step latencies."""
+    secs: dict[str, float] = {}
+    for m in run.metrics():
+        if m.get("event") == "step":
+            secs[m["step"]] = secs.get(m["step"], 0.0) + float(m["seconds"])
+    total = sum(secs.values())
+    text = "wall time: " + ", ".join(f"{k} {v:.0f} s" for k, v in secs.items()) + f"; total {total / 60:.1f} min"
+    rows = cycle_rows(run)
+    if rows and "cbf" in rows[-1]:
+        c = rows[-1]["cbf"]
+        text += (f". Per step (last cycle, with filter): policy {c['policy_ms_median']:.3f} ms median; filter "
+                 f"{c['filter_ms_median']:.3f} ms median, {c['filter_ms_p99']:.3f} ms p99")
+    return text
