@@ -11,29 +11,16 @@ from __future__ import annotations
 import argparse
 import platform
 import statistics
-import time
 
-import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+from stlctl.robots.baxter import steps_per_second
 from stlctl.robots.descriptor import list_descriptors, load_robot
 
 
-def rate(robot_name: str, steps: int, seed: int) -> tuple[float, float]:
-    robot = load_robot(robot_name)
-    system = robot.make_system()
-    try:
-        rng = np.random.default_rng(seed)
-        system.reset(system.sample_initial_state(rng))
-        us = rng.uniform(system.u_low, system.u_high, size=(steps, len(system.u_low)))
-        start = time.perf_counter()
-        for u in us:
-            system.step(u)
-        elapsed = time.perf_counter() - start
-    finally:
-        system.close()
-    return steps / elapsed, robot.dt
+def rate(robot_name: str, steps: int, seed: int) -> float:
+    return steps_per_second(load_robot(robot_name), steps, seed)
 
 
 def main() -> None:
@@ -46,7 +33,7 @@ def main() -> None:
         table.add_column(col, justify="right")
     for path in list_descriptors():
         robot = load_robot(path)
-        rates = [rate(path.stem, args.steps, seed)[0] for seed in range(args.repeats)]
+        rates = [rate(path.stem, args.steps, seed) for seed in range(args.repeats)]
         med = statistics.median(rates)
         table.add_row(robot.name, f"{robot.dt:.4g}", str(robot.substeps), f"{med:,.0f}", f"{max(rates):,.0f}",
                       f"{med * robot.dt:,.1f}x")

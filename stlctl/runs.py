@@ -23,7 +23,6 @@ import platform
 import shutil
 import subprocess
 import sys
-import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass
 from datetime import datetime
@@ -33,40 +32,14 @@ from typing import Any
 import numpy as np
 import yaml
 
+from stlctl.atomic import atomic_save_torch, atomic_write_bytes, atomic_write_text  # noqa: F401 - re-exported
+
 FORMAT_VERSION = 1
 RUNS_DIR = Path("runs")
 
 
 class RunDirError(RuntimeError):
     """A run directory is missing, incomplete, from another version, or not writable."""
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    atomic_write_bytes(path, text.encode())
-
-
-def atomic_save_torch(path: Path, obj: Any) -> None:
-    import io
-
-    import torch
-
-    buf = io.BytesIO()
-    torch.save(obj, buf)
-    atomic_write_bytes(path, buf.getvalue())
 
 
 def versions() -> dict[str, str]:

@@ -11,8 +11,6 @@ incompatible stlctl is refused with a message that says so. Writes are atomic (t
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +18,7 @@ import torch
 from torch import nn
 
 import stlctl
+from stlctl.atomic import atomic_save_torch
 from stlctl.learn.model import DynamicsModel
 from stlctl.learn.policy import LSTMPolicy
 
@@ -73,17 +72,7 @@ def from_checkpoint(ckpt: dict[str, Any], kind: str | None = None) -> nn.Module:
 def save(module: nn.Module, path: str | Path, meta: dict[str, Any] | None = None) -> Path:
     """Write ``module``'s checkpoint to ``path`` atomically; returns the path."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            torch.save(to_checkpoint(module, meta), fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_save_torch(path, to_checkpoint(module, meta))
     return path
 
 
