@@ -78,6 +78,10 @@ train:
   cycles: 4
   n_init_runs: 50
   runs_per_cycle: 20
+  # The authors' fire-fighting code uses a 2 x 64 LSTM (the paper says 3 x 64): 15-20% less time
+  # per improvement step; with 3 x 64 a whole run took 10.1 min on this machine (target 10).
+  policy:
+    layers: 2
   cbf:
     alpha: 0.5
     weights: [1.0, 0.03, 1.0, 0.03, 1.0, 0.03]   # 0.03 on each angular speed, as the paper
