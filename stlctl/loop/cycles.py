@@ -116,9 +116,51 @@ class Trainer:
         return checkpoint.load_policy(self.run.cycle_dir(k) / "policy.pt").eval()
 
     def make_filter(self, model: DynamicsModel, k: int, step: str) -> CBFFilter:
-        """The CBF filter on the deterministic model, with moment-matched uncertainty."""
+        """The CBF filter on the deterministic model, with moment-matched (and calibrated) uncertainty."""
         dynamics, covariance = model_callables(model, self.cfg.cbf.n_z, torch_generator(self.cfg.seed, k, step))
+        scale = self.calibration(k)
+        if scale is not None:
+            root = np.sqrt(scale)
+            raw = covariance
+
+            def covariance(x: np.ndarray, u: np.ndarray) -> np.ndarray:  # noqa: F811 - the calibrated one
+                cov = raw(x, u)
+                cov = cov.detach().cpu().double().numpy() if isinstance(cov, torch.Tensor) else np.asarray(cov)
+                return cov * np.outer(root, root)
+
         return CBFFilter(self.spec.barriers, self.robot, dynamics, covariance, self.cfg.cbf)
+
+    def calibration(self, k: int) -> np.ndarray | None:
+        """Per-state variance scale for cycle ``k``'s filter, from ``cycles/k/calibration.json``."""
+        p = self.run.cycle_dir(k) / "calibration.json"
+        if not self.cfg.cbf.calibrate or not p.exists():
+            return None
+        return np.asarray(json.loads(p.read_text())["scale"], dtype=np.float64)
+
+    def calibrate(self, k: int) -> None:
+        """Dropout variance is a poor guide to the error on states the data never covered, which is
+        where a new policy goes. The previous model's one-step errors on the runs its policy
+        collected (data it had not seen) against its predicted variance give a per-state scale
+        ``mean(err^2) / mean(var)``, floored at 1; cycle 1 has no such runs and keeps scale 1."""
+        if k < 2 or not self.cfg.cbf.calibrate:
+            return
+        runs = [(s, u) for s, u, m in self.run.iter_runs() if m.get("phase") == "collect" and m.get("cycle") == k - 1]
+        runs = [(s, u) for s, u in runs if len(u)]
+        if not runs:
+            return
+        X = torch.as_tensor(np.concatenate([s[:-1] for s, _ in runs]), dtype=torch.float32)
+        U = torch.as_tensor(np.concatenate([u for _, u in runs]), dtype=torch.float32)
+        Xn = torch.as_tensor(np.concatenate([s[1:] for s, _ in runs]), dtype=torch.float32)
+        prev = self.load_model(k - 1)
+        with torch.no_grad():
+            err2 = (prev(X, U) - Xn).double().pow(2).mean(0)
+            _, cov = prev.moments(X, U, self.cfg.cbf.n_z, torch_generator(self.cfg.seed, k, "model"))
+            var = cov.diagonal(dim1=1, dim2=2).double().mean(0).clamp_min(1e-12)
+        scale = (err2 / var).clamp_min(1.0).numpy()
+        atomic_write_text(self.run.cycle_dir(k) / "calibration.json",
+                          json.dumps({"scale": scale.tolist(), "transitions": len(X)}))
+        self.run.log("calibration", cycle=k, transitions=len(X), scale_median=float(np.median(scale)),
+                     scale_max=float(scale.max()))
 
     def _tick(self, label: str, total: int | None = None) -> Callable[[int], None]:
         if self.progress is None:
@@ -174,6 +216,7 @@ class Trainer:
                             generator=torch_generator(self.cfg.seed, k, "model"))
         model.cpu()
         checkpoint.save(model, self.run.cycle_dir(k) / "model.pt", {"cycle": k, "transitions": len(data)})
+        self.calibrate(k)
         stats = {k_: v for k_, v in stats.items() if isinstance(v, (int, float, str, bool))}
         self.run.log("model", cycle=k, transitions=len(data), **stats)
         return stats

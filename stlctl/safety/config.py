@@ -39,6 +39,9 @@ class CBFConfig:
                             "the interior-point solve (kept only if it passes the KKT check): ~1e-12 "
                             "accurate u instead of ~1e-4, as the heavy slack term dominates the objective")
     n_z: int = _f(20, "dropout samples N_z for the moment-matched covariance (model_callables); paper: 20")
+    calibrate: bool = _f(True, "scale the dropout covariance per state by the ratio of the squared one-step errors "
+                               "of the previous cycle's model on the runs it had not seen (the last policy's) to "
+                               "its predicted variance (never below 1); off = the paper's raw dropout variance")
     backend: str = _f("clarabel", "'clarabel': canonical matrices built once, Clarabel's own API with data "
                                   "updates (fast path); 'cvxpy': the same problem through cvxpy Parameters")
     jacobian: str = _f("central", "signal Jacobian ds/dx': 'central' differences in one batched forward "
