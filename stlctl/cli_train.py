@@ -204,7 +204,7 @@ def collect(
         with _progress() as prog:
             tr = Trainer(run, s, rob, cfg, prog)
             _next_steps(tr, ("init", "collect"), 1)
-    out.print(f"{run.path}: {len(run.data_files())} system runs")
+    out.print(f"{run.path}: {len(run.data_files())} system runs", soft_wrap=True)
 
 
 def _next_steps(tr: Any, kinds: tuple[str, ...], count: int) -> list[str]:
@@ -223,28 +223,26 @@ def _next_steps(tr: Any, kinds: tuple[str, ...], count: int) -> list[str]:
     return done
 
 
-@app.command("train-model")
-def train_model_cmd(run_dir: Annotated[Path, typer.Argument(help="Run directory.")]) -> None:
-    """Train the dynamics model of the next cycle on all data in the run (warm start)."""
+def _one_step(run_dir: Path, kind: str) -> None:
     from stlctl.loop.cycles import Trainer
 
     with _loop_errors(run_dir):
         run, s, rob, cfg = _load_context(run_dir)
         with _progress() as prog:
-            done = _next_steps(Trainer(run, s, rob, cfg, prog), ("model",), 1)
-    out.print(f"done: {', '.join(done) or 'nothing left'}")
+            done = _next_steps(Trainer(run, s, rob, cfg, prog), (kind,), 1)
+    out.print(f"done: {', '.join(done) or 'nothing left'}", soft_wrap=True)
+
+
+@app.command("train-model")
+def train_model_cmd(run_dir: Annotated[Path, typer.Argument(help="Run directory.")]) -> None:
+    """Train the dynamics model of the next cycle on all data in the run (warm start)."""
+    _one_step(run_dir, "model")
 
 
 @app.command("train-policy")
 def train_policy_cmd(run_dir: Annotated[Path, typer.Argument(help="Run directory.")]) -> None:
     """Improve the policy through the latest model (Alg. 2)."""
-    from stlctl.loop.cycles import Trainer
-
-    with _loop_errors(run_dir):
-        run, s, rob, cfg = _load_context(run_dir)
-        with _progress() as prog:
-            done = _next_steps(Trainer(run, s, rob, cfg, prog), ("policy",), 1)
-    out.print(f"done: {', '.join(done) or 'nothing left'}")
+    _one_step(run_dir, "policy")
 
 
 @app.command("eval")

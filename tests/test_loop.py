@@ -159,3 +159,25 @@ def test_model_nan_stops_with_message(tmp_path: Path) -> None:
     with pytest.raises((ModelDivergedError, ValueError)):
         tr.step_model(1)
     assert not (tr.run.cycle_dir(1) / "model.pt").exists()
+
+
+def test_step_commands_one_at_a_time(tmp_path: Path) -> None:
+    run = tmp_path / "steps"
+    sets = ["--set", "n_init_runs=4", "--set", "eval_episodes=3", "--set", "cycles=2", "--set", "runs_per_cycle=2",
+            "--set", "model.max_epochs=3", "--set", "policy.layers=1", "--set", "policy.width=8",
+            "--set", "improve.n_rollouts=8", "--set", "improve.max_iterations=3", "--set", "improve.min_iterations=1",
+            "--set", "improve.val_size=8", "--set", "improve.val_every=1"]
+    r = runner.invoke(app, ["collect", str(SPEC), "--robot", "point_mass", "--run", str(run), *sets])
+    assert r.exit_code == 0, r.output
+    assert "4 system runs" in r.output
+    r = runner.invoke(app, ["train-policy", str(run)])  # out of order: the model comes first
+    assert r.exit_code == 1 and "next step" in r.output and "model" in r.output
+    assert runner.invoke(app, ["train-model", str(run)]).exit_code == 0
+    assert (run / "cycles" / "001" / "model.pt").exists()
+    assert runner.invoke(app, ["train-policy", str(run)]).exit_code == 0
+    r = runner.invoke(app, ["collect", str(SPEC), "--run", str(run)])  # the policy's runs through the filter
+    assert r.exit_code == 0 and "6 system runs" in r.output, r.output
+    r = runner.invoke(app, ["eval", str(run), "--episodes", "3", "--json"])
+    assert r.exit_code == 0, r.output
+    doc = json.loads(r.output)
+    assert doc["system_runs"] == 6 and doc["cycle"] == 1
