@@ -266,7 +266,7 @@ def eval_cmd(
             raise ValueError(f"cycle {k} has no policy; cycles with one: {', '.join(map(str, cycles))}")
         with _progress() as prog:
             tr = Trainer(run, s, rob, cfg, prog)
-            res = _evaluate_only(tr, k, episodes)
+            res, _ = tr.evaluate_cycle(k, episodes)
     if as_json:
         keys = ("success_rate", "unsafe_rate", "mean_robustness")
         doc = {m: {key: res[m][key] for key in keys} for m in ("cbf", "no_cbf")}
@@ -275,46 +275,3 @@ def eval_cmd(
         return
     out.print(table_for(res, f"{run.path} cycle {k}: {episodes} initial states; {res['system_runs']} system runs, "
                              f"{res['transitions']} transitions"))
-
-
-def _evaluate_only(tr: Any, k: int, episodes: int) -> dict[str, Any]:
-    """Like the loop's eval step, but writes nothing into the run directory."""
-    import numpy as np
-
-    from stlctl.evaluate import evaluate
-    from stlctl.loop.cycles import PolicyController, step_seed
-
-    model, policy = tr.load_model(k), tr.load_policy(k)
-    tick = tr._tick(f"evaluate cycle {k}", 2 * episodes)
-    res = evaluate(tr.spec, tr.robot, lambda: PolicyController(policy), lambda: tr.make_filter(model, k, "eval"),
-                   episodes,
-                   int(np.random.SeedSequence(step_seed(tr.cfg.seed, k, "eval")).generate_state(1)[0]),
-                   tr.cfg.emergency_stop, tick)
-    res.pop("_episodes")
-    runs = list(tr.run.iter_runs())
-    res.update(system_runs=len(runs), transitions=int(sum(len(c) for _, c, _ in runs)))
-    return res
-
-
-@app.command("report")
-def report_cmd(
-    runs: Annotated[list[Path], typer.Argument(help="Run directories (e.g. the same task with several seeds).")],
-) -> None:
-    """Per-cycle tables (Markdown, the paper's Table I form) of one or more runs, and their spread
-    across runs (seeds)."""
-    from stlctl.loop.report import cycle_rows, phase_line, spread_markdown, table_markdown
-
-    with _loop_errors():
-        from stlctl.runs import RunDir
-
-        opened = [RunDir.open(r) for r in runs]
-        rows = {str(r.path): cycle_rows(r) for r in opened}
-    for path, rs in rows.items():
-        cfg = RunDir(Path(path)).config()
-        seed = (cfg.get("train") or {}).get("seed", "?")
-        out.print(f"\n{path} (seed {seed})", markup=False, soft_wrap=True)
-        out.print(table_markdown(rs), markup=False, soft_wrap=True)
-        out.print(phase_line(RunDir(Path(path))), markup=False, soft_wrap=True)
-    if len(rows) > 1:
-        out.print("\nacross runs: mean (min-max)", markup=False, soft_wrap=True)
-        out.print(spread_markdown(list(rows.values())), markup=False, soft_wrap=True)

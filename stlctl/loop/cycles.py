@@ -278,18 +278,21 @@ class Trainer:
         finally:
             system.close()
 
-    def step_eval(self, k: int, episodes: int | None = None) -> dict[str, Any]:
+    def evaluate_cycle(self, k: int, episodes: int) -> tuple[dict[str, Any], dict[str, list[Any]]]:
+        """Cycle ``k``'s policy on the system, with and without the filter; writes nothing."""
         seed_everything(self.cfg.seed, k, "eval")
         model, policy = self.load_model(k), self.load_policy(k)
-        n = episodes or self.cfg.eval_episodes
-        tick = self._tick(f"cycle {k}: evaluate ({n} starts x 2)", 2 * n)
+        tick = self._tick(f"cycle {k}: evaluate ({episodes} starts x 2)", 2 * episodes)
         res = evaluate(self.spec, self.robot, lambda: PolicyController(policy),
-                       lambda: self.make_filter(model, k, "eval"),
-                       n, int(np.random.SeedSequence(step_seed(self.cfg.seed, k, "eval")).generate_state(1)[0]),
+                       lambda: self.make_filter(model, k, "eval"), episodes, seed_int(self.cfg.seed, k, "eval"),
                        self.cfg.emergency_stop, tick)
         episodes_ = res.pop("_episodes")
         runs = list(self.run.iter_runs())
         res.update(cycle=k, system_runs=len(runs), transitions=int(sum(len(c) for _, c, _ in runs)))
+        return res, episodes_
+
+    def step_eval(self, k: int, episodes: int | None = None) -> dict[str, Any]:
+        res, episodes_ = self.evaluate_cycle(k, episodes or self.cfg.eval_episodes)
         pol = [m for m in self.run.metrics() if m.get("event") == "policy" and m.get("cycle") == k]
         if pol and "predicted_success" in pol[-1]:
             res["predicted_success"] = pol[-1]["predicted_success"]
