@@ -251,12 +251,18 @@ def eval_cmd(
     episodes: Annotated[int, typer.Option(help="Random initial states (each run with and without the filter).")] = 100,
     cycle: Annotated[int | None, typer.Option(help="Cycle whose model and policy to use (default: the last).")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")] = False,
+    workers: Annotated[int | None, typer.Option(help="Worker processes (0 = automatic, 1 = none; default: the "
+                                                     "run's eval_workers). The numbers do not depend on it.")] = None,
 ) -> None:
     """Success / unsafe / mean robustness on the system, with and without the CBF filter."""
+    import dataclasses
+
     from stlctl.loop.cycles import Trainer
 
     with _loop_errors(run_dir):
         run, s, rob, cfg = _load_context(run_dir)
+        if workers is not None:
+            cfg = dataclasses.replace(cfg, eval_workers=workers)
         cycles = sorted(int(p.name) for p in (run.path / "cycles").glob("[0-9][0-9][0-9]")
                         if (p / "policy.pt").exists() and (p / "model.pt").exists())
         if not cycles:

@@ -8,6 +8,10 @@ filter and once without. Per mode:
 * **unsafe rate**: share of runs that violated a safety conjunct (classical robustness of
   ``safety`` < 0) or were emergency-stopped;
 * **mean robustness**: mean classical robustness (an e-stopped robot is held where it stopped).
+
+Episodes are independent, so they run in worker processes (:mod:`stlctl.loop.parallel`); each
+episode's randomness (filter masks, controller noise) is reseeded from ``(seed, index, mode)``, so
+the numbers do not depend on how many workers ran them or in which order.
 """
 
 from __future__ import annotations
@@ -19,7 +23,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from stlctl.loop.collect import Controller, Episode, SafetyFilter, run_episode
+from stlctl.loop.collect import Controller, Episode, SafetyFilter
+from stlctl.loop.parallel import EvalJob, run_episodes
 from stlctl.robots.descriptor import RobotSpec
 from stlctl.spec import Spec
 from stlctl.spec.robustness import compile_formula
@@ -78,26 +83,21 @@ def summarise(spec: Spec, robot: RobotSpec, episodes: list[Episode]) -> tuple[Mo
 def evaluate(spec: Spec, robot: RobotSpec, make_controller: Callable[[], Controller],
              make_filter: Callable[[], SafetyFilter] | None, episodes: int, seed: int,
              emergency_stop: bool = True, progress: Callable[[int], None] | None = None,
-             ) -> dict[str, Any]:
-    """Run both modes from the same ``episodes`` initial states (drawn from ``seed``)."""
+             workers: int = 1) -> dict[str, Any]:
+    """Run both modes from the same ``episodes`` initial states (drawn from ``seed``).
+
+    ``workers``: processes to spread the episodes over (1 = this process, 0 = automatic; see
+    :func:`stlctl.loop.parallel.worker_count`). The result is the same for every value.
+    """
     system = robot.make_system()
     try:
         rng = np.random.default_rng(seed)
         x0s = [system.sample_initial_state(rng) for _ in range(episodes)]
-        out: dict[str, Any] = {}
-        runs: dict[str, list[Episode]] = {}
-        modes = [("cbf", make_filter), ("no_cbf", None)] if make_filter is not None else [("no_cbf", None)]
-        for mode, factory in modes:
-            ctrl, filt = make_controller(), (factory() if factory is not None else None)
-            eps = []
-            for x0 in x0s:
-                eps.append(run_episode(system, robot, x0, spec.horizon, ctrl, spec.barriers, filt, emergency_stop))
-                if progress is not None:
-                    progress(1)
-            stats, rho = summarise(spec, robot, eps)
-            out[mode] = stats.as_dict()
-            runs[mode] = eps
-        out["_episodes"] = runs
-        return out
     finally:
         system.close()
+    modes = [("cbf", make_filter), ("no_cbf", None)] if make_filter is not None else [("no_cbf", None)]
+    job = EvalJob(spec, robot, make_controller, modes, x0s, seed, emergency_stop)
+    runs = run_episodes(job, workers, progress)
+    out: dict[str, Any] = {mode: summarise(spec, robot, eps)[0].as_dict() for mode, eps in runs.items()}
+    out["_episodes"] = runs
+    return out

@@ -181,3 +181,5 @@ def test_step_commands_one_at_a_time(tmp_path: Path) -> None:
     assert r.exit_code == 0, r.output
     doc = json.loads(r.output)
     assert doc["system_runs"] == 6 and doc["cycle"] == 1
+    r = runner.invoke(app, ["eval", str(run), "--episodes", "3", "--json", "--workers", "1"])
+    assert r.exit_code == 0 and json.loads(r.output) == doc, r.output  # the worker count changes nothing

@@ -31,8 +31,9 @@ class ModelConfig:
     weight_decay: float = _f(0.0, "Adam weight decay (L2); the authors use none")
     batch_size: int = _f(128, "mini-batch size; authors' code: 32, which fits no better and is 2-3x slower "
                                   "(benchmarks/learning.py)")
-    max_epochs: int = _f(200, "upper bound on epochs over the training split; authors' code: 200")
-    patience: int = _f(20, "stop after this many epochs without a better held-out loss")
+    max_epochs: int = _f(300, "upper bound on epochs over the training split; authors' code: 200")
+    patience: int = _f(50, "stop after this many epochs without a better held-out loss (Baxter, seed 1, first "
+                           "data, same split: median one-step joint error 0.012 rad with 20, 0.010 with 50)")
     val_fraction: float = _f(0.15, "share of transitions held out for early stopping (0.1-0.2)")
     min_val: int = _f(8, "at least this many held-out transitions, whatever val_fraction says")
     seed: int = _f(0, "seed of the split, the shuffles and the dropout masks when no generator is given")

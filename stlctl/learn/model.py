@@ -227,7 +227,7 @@ class Transitions:
 
 def train_model(model: DynamicsModel, data: Transitions, cfg: ModelConfig,
                 progress: Callable[[int, float, float], None] | None = None, *,
-                generator: torch.Generator | None = None) -> dict[str, Any]:
+                generator: torch.Generator | None = None, val_mask: Tensor | None = None) -> dict[str, Any]:
     """Fit ``model`` to ``data``: MSE on standardised deltas ``d~``, Adam, dropout, early stopping.
 
     ``C = mean || d~ - (F~(x~; Z) + G~(x~; Z) u~) ||^2`` over mini-batches, a fresh mask ``Z`` per row
@@ -237,6 +237,12 @@ def train_model(model: DynamicsModel, data: Transitions, cfg: ModelConfig,
     statistics are folded into the weights (:meth:`DynamicsModel.set_normalisation`), so training
     continues from the previous function (Adam's moments start afresh: they belonged to the old
     coordinates). ``progress(epoch, train_loss, val_loss)`` after each epoch.
+
+    ``val_mask (N,) bool`` fixes the held-out set instead (used when it holds at least ``cfg.min_val``
+    transitions and leaves some for training). The loop passes a split that is stable across
+    cycles: with a warm start, a fresh random split would hold out transitions the model was already
+    fitted to, and early stopping on them fires after a few epochs (measured on Baxter: best epoch 3
+    of 23 in cycle 2, with the new runs' one-step error still 2.5x that of the old data).
 
     Raises :class:`ModelDivergedError` on a non-finite loss (best weights restored first).
     """
@@ -254,6 +260,14 @@ def train_model(model: DynamicsModel, data: Transitions, cfg: ModelConfig,
     t0 = time.perf_counter()
     perm = torch.randperm(N, generator=gen)
     tr, va = perm[n_val:], perm[:n_val]
+    if val_mask is not None:
+        if val_mask.shape != (N,):
+            raise ValueError(f"val_mask must have shape ({N},), got {tuple(val_mask.shape)}")
+        held = int(val_mask.sum())
+        if held >= cfg.min_val and held < N:
+            side = val_mask.cpu()[perm]
+            tr, va = perm[~side], perm[side]
+            n_val = held
     model.set_normalisation(X[tr], U[tr], Xn[tr])
     with torch.no_grad():
         target = (Xn - X - model.d_mean) / model.d_std

@@ -75,6 +75,11 @@ class Exploration:
             return self.rng.uniform(-np.sqrt(3.0), np.sqrt(3.0), size=self.half.shape)
         return self.rng.standard_normal(self.half.shape)
 
+    def reseed(self, seed: int) -> None:
+        """Restart the noise stream at ``seed``, so a run's controls depend on its own seed only
+        (evaluation reseeds each run; data collection passes a per-run generator instead)."""
+        self.rng = np.random.default_rng(seed)
+
     def reset(self) -> None:
         self.z = self._noise()
 

@@ -51,6 +51,9 @@ class TrainConfig:
     init_steps: int = _f(0, "T_0: steps per random run (0 = the spec's horizon)")
     runs_per_cycle: int = _f(20, "N_s: runs collected per cycle with policy + filter; paper: 20")
     eval_episodes: int = _f(100, "random initial states for evaluation after each cycle; paper: 100")
+    eval_workers: int = _f(0, "processes for evaluation episodes (0 = min(episodes, usable CPUs, 4); 1 = in "
+                              "this process); results do not depend on it: each episode is reseeded from "
+                              "(seed, index, mode)")
     emergency_stop: bool = _f(True, "end a run when any active safety barrier is <= 0 on the real state")
     device: str = _f("cpu", "torch device for model and policy training: cpu or cuda")
     explore: ExploreConfig = field(default_factory=ExploreConfig, metadata={"help": "first-data exploration"})
@@ -58,6 +61,11 @@ class TrainConfig:
     policy: PolicyConfig = field(default_factory=PolicyConfig, metadata={"help": "LSTM policy"})
     improve: ImproveConfig = field(default_factory=ImproveConfig, metadata={"help": "policy improvement"})
     cbf: CBFConfig = field(default_factory=CBFConfig, metadata={"help": "CBF safety filter"})
+
+    def __post_init__(self) -> None:
+        # Checked here, not at the first evaluation: a bad value must not cost a cycle of training.
+        if self.eval_workers < 0:
+            raise ValueError(f"eval_workers: must be >= 0 (0 = automatic), got {self.eval_workers}")
 
 
 NESTED = {"explore": ExploreConfig, "model": ModelConfig, "policy": PolicyConfig, "improve": ImproveConfig,

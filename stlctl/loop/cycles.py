@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -26,6 +27,7 @@ from stlctl.loop.collect import Exploration, run_episode
 from stlctl.loop.config import TrainConfig
 from stlctl.robots.descriptor import RobotSpec
 from stlctl.runs import RunDir, atomic_write_text
+from stlctl.safety.calibration import normalised_scores, row_lambdas
 from stlctl.safety.cbf import CBFFilter, model_callables
 from stlctl.spec import Spec
 
@@ -100,6 +102,21 @@ class Trainer:
         return Transitions(torch.as_tensor(np.concatenate(xs), dtype=f), torch.as_tensor(np.concatenate(us), dtype=f),
                            torch.as_tensor(np.concatenate(xn), dtype=f))
 
+    def val_mask(self) -> torch.Tensor:
+        """Held-out transitions for the model's early stopping, in :meth:`transitions` order.
+
+        Each transition's side is drawn from its run's identity (phase, cycle, index) and the seed
+        alone, so a transition never moves from the held-out side to the training side (or back)
+        as the data grows: a warm-started model is never validated on points it was fitted to."""
+        phases = {"init": 0, "collect": 1}
+        parts = []
+        for _, controls, meta in self.run.iter_runs():
+            if len(controls):
+                key = [int(self.cfg.seed), phases.get(str(meta.get("phase")), 2), int(meta.get("cycle", 0)),
+                       int(meta.get("index", 0)), 11]
+                parts.append(np.random.default_rng(key).random(len(controls)) < self.cfg.model.val_fraction)
+        return torch.as_tensor(np.concatenate(parts)) if parts else torch.zeros(0, dtype=torch.bool)
+
     def new_model(self) -> DynamicsModel:
         m = self.cfg.model
         return DynamicsModel(self.robot.n_state, self.robot.n_control, m.hidden, m.dropout, self.robot.sincos_pairs)
@@ -116,51 +133,44 @@ class Trainer:
         return checkpoint.load_policy(self.run.cycle_dir(k) / "policy.pt").eval()
 
     def make_filter(self, model: DynamicsModel, k: int, step: str) -> CBFFilter:
-        """The CBF filter on the deterministic model, with moment-matched (and calibrated) uncertainty."""
+        """The CBF filter on the deterministic model with moment-matched uncertainty; from cycle 2
+        on, each row's lambda comes from ``cycles/k/calibration.json`` (:meth:`calibrate`)."""
         dynamics, covariance = model_callables(model, self.cfg.cbf.n_z, torch_generator(self.cfg.seed, k, step))
-        scale = self.calibration(k)
-        if scale is not None:
-            root = np.sqrt(scale)
-            raw = covariance
-
-            def covariance(x: np.ndarray, u: np.ndarray) -> np.ndarray:  # noqa: F811 - the calibrated one
-                cov = raw(x, u)
-                cov = cov.detach().cpu().double().numpy() if isinstance(cov, torch.Tensor) else np.asarray(cov)
-                return cov * np.outer(root, root)
-
-        return CBFFilter(self.spec.barriers, self.robot, dynamics, covariance, self.cfg.cbf)
+        filt = CBFFilter(self.spec.barriers, self.robot, dynamics, covariance, self.cfg.cbf)
+        lam = self.calibration(k)
+        if lam is not None:
+            filt.set_row_lambdas(lam)
+        return filt
 
     def calibration(self, k: int) -> np.ndarray | None:
-        """Per-state variance scale for cycle ``k``'s filter, from ``cycles/k/calibration.json``."""
+        """Per-row lambda of cycle ``k``'s filter, or None (calibration off, or cycle 1)."""
         p = self.run.cycle_dir(k) / "calibration.json"
         if not self.cfg.cbf.calibrate or not p.exists():
             return None
-        return np.asarray(json.loads(p.read_text())["scale"], dtype=np.float64)
+        lam = json.loads(p.read_text()).get("lam_rows")  # runs before format 2 stored a state scale
+        return None if lam is None else np.asarray(lam, dtype=np.float64)
 
     def calibrate(self, k: int) -> None:
-        """Dropout variance is a poor guide to the error on states the data never covered, which is
-        where a new policy goes. The previous model's one-step errors on the runs its policy
-        collected (data it had not seen) against its predicted variance give a per-state scale
-        ``mean(err^2) / mean(var)``, floored at 1; cycle 1 has no such runs and keeps scale 1."""
+        """Per-row lambda for cycle ``k`` (see :mod:`stlctl.safety.calibration`): model ``k - 1``'s
+        normalised one-step barrier errors on the runs its own policy collected, which it was not
+        trained on and which go where the next policy will go. Cycle 1 has no such runs."""
         if k < 2 or not self.cfg.cbf.calibrate:
             return
-        runs = [(s, u) for s, u, m in self.run.iter_runs() if m.get("phase") == "collect" and m.get("cycle") == k - 1]
-        runs = [(s, u) for s, u in runs if len(u)]
-        if not runs:
+        runs = [(s, u) for s, u, m in self.run.iter_runs()
+                if m.get("phase") == "collect" and m.get("cycle") == k - 1 and len(u)]
+        if not runs or not self.spec.barriers:
             return
-        X = torch.as_tensor(np.concatenate([s[:-1] for s, _ in runs]), dtype=torch.float32)
-        U = torch.as_tensor(np.concatenate([u for _, u in runs]), dtype=torch.float32)
-        Xn = torch.as_tensor(np.concatenate([s[1:] for s, _ in runs]), dtype=torch.float32)
-        prev = self.load_model(k - 1)
-        with torch.no_grad():
-            err2 = (prev(X, U) - Xn).double().pow(2).mean(0)
-            _, cov = prev.moments(X, U, self.cfg.cbf.n_z, torch_generator(self.cfg.seed, k, "model"))
-            var = cov.diagonal(dim1=1, dim2=2).double().mean(0).clamp_min(1e-12)
-        scale = (err2 / var).clamp_min(1.0).numpy()
-        atomic_write_text(self.run.cycle_dir(k) / "calibration.json",
-                          json.dumps({"scale": scale.tolist(), "transitions": len(X)}))
-        self.run.log("calibration", cycle=k, transitions=len(X), scale_median=float(np.median(scale)),
-                     scale_max=float(scale.max()))
+        filt = self.make_filter(self.load_model(k - 1), k, "model")  # cycle k has no calibration.json yet
+        scores = normalised_scores(filt, runs)
+        lam = row_lambdas(scores, self.cfg.cbf.lam, self.cfg.cbf.calibrate_delta)
+        with warnings.catch_warnings():  # a row without any finite score (never active) gives NaN, as meant
+            warnings.simplefilter("ignore", RuntimeWarning)
+            q = np.nanquantile(scores, [0.5, 0.9, 0.99], axis=0)
+        atomic_write_text(self.run.cycle_dir(k) / "calibration.json", json.dumps(_finite({
+            "lam_rows": lam.tolist(), "rows": [b.label or b.kind for b in self.spec.barriers],
+            "delta": self.cfg.cbf.calibrate_delta, "transitions": len(scores),
+            "score_quantiles": {"0.5": q[0].tolist(), "0.9": q[1].tolist(), "0.99": q[2].tolist()}}), indent=2))
+        self.run.log("calibration", cycle=k, transitions=len(scores), lam_rows=[round(float(v), 3) for v in lam])
 
     def _tick(self, label: str, total: int | None = None) -> Callable[[int], None]:
         if self.progress is None:
@@ -213,7 +223,8 @@ class Trainer:
         model.to(self.cfg.device)
         tick = self._tick(f"cycle {k}: model ({len(data)} transitions)", self.cfg.model.max_epochs)
         stats = train_model(model, _to(data, self.cfg.device), self.cfg.model, lambda *a: tick(1),
-                            generator=torch_generator(self.cfg.seed, k, "model"))
+                            generator=torch_generator(self.cfg.seed, k, "model"),
+                            val_mask=self.val_mask())
         model.cpu()
         checkpoint.save(model, self.run.cycle_dir(k) / "model.pt", {"cycle": k, "transitions": len(data)})
         self.calibrate(k)
@@ -270,6 +281,8 @@ class Trainer:
         try:
             for i in range(done, c.runs_per_cycle):
                 rng = np.random.default_rng([*step_seed(c.seed, k, "collect"), i])
+                # the filter's masks from the run's own seed: a resumed collection gives the same runs
+                filt.reseed(int(np.random.SeedSequence([*step_seed(c.seed, k, "collect"), i, 1]).generate_state(1)[0]))
                 ep = run_episode(system, self.robot, system.sample_initial_state(rng), self.steps, ctrl,
                                  self.spec.barriers, filt, c.emergency_stop)
                 self.run.append_run(ep.states, ep.controls, phase="collect", cycle=k, index=i,
@@ -285,7 +298,7 @@ class Trainer:
         tick = self._tick(f"cycle {k}: evaluate ({episodes} starts x 2)", 2 * episodes)
         res = evaluate(self.spec, self.robot, lambda: PolicyController(policy),
                        lambda: self.make_filter(model, k, "eval"), episodes, seed_int(self.cfg.seed, k, "eval"),
-                       self.cfg.emergency_stop, tick)
+                       self.cfg.emergency_stop, tick, workers=self.cfg.eval_workers)
         episodes_ = res.pop("_episodes")
         runs = list(self.run.iter_runs())
         res.update(cycle=k, system_runs=len(runs), transitions=int(sum(len(c) for _, c, _ in runs)))

@@ -73,6 +73,8 @@ class CBFFilter:
         self.a_win = np.array([bar.a for bar in self.barriers], dtype=np.int64)
         self.b_win = np.array([bar.b for bar in self.barriers], dtype=np.int64)
         self.R = len(self.barriers)
+        # lambda per row: cfg.lam everywhere unless a calibration sets it (set_row_lambdas).
+        self.lam_rows = np.full(self.R, float(cfg.lam))
         self.n_calls = self.n_infeasible = self.n_modified = 0
         if not self.R:
             self.lin = self.qp = None
@@ -106,7 +108,28 @@ class CBFFilter:
         self.qp = make_qp(cfg.backend, self.w, cfg.slack_penalty, dims,
                           cfg.clarabel_settings())
 
+    def reseed(self, seed: int) -> None:
+        """Restart the covariance's random stream (dropout masks) at ``seed``.
+
+        Without it the masks come from one stream across every run the filter certifies, so a run's
+        corrections depend on the runs before it in the same process; reseeding per run makes a run a
+        function of its own seed (evaluation in worker processes then gives the same numbers for any
+        worker count). The hook is ``reseed`` on the covariance callable, or on the object of a bound
+        method such as ``NumpyModel.covariance``; a covariance without one is taken to be deterministic.
+        """
+        cov = self.covariance
+        hook = getattr(cov, "reseed", None) or getattr(getattr(cov, "__self__", None), "reseed", None)
+        if callable(hook):
+            hook(int(seed))
+
     # ------------------------------------------------------------------ helpers
+    def set_row_lambdas(self, lam: np.ndarray) -> None:
+        """Tighten row ``j`` by ``lam[j] * sigma_j`` instead of ``cfg.lam * sigma_j`` (a calibration)."""
+        lam = np.asarray(lam, dtype=np.float64).reshape(-1)
+        if lam.shape != (self.R,) or not (np.isfinite(lam).all() and (lam >= 0).all()):
+            raise ValueError(f"row lambdas: expected {self.R} finite values >= 0, got {lam.tolist()}")
+        self.lam_rows = lam.copy()
+
     def active(self, t: int) -> np.ndarray:
         """Rows that constrain ``x_{t+1}``: ``a_j <= t + 1 <= b_j``."""
         return (self.a_win <= t + 1) & (t + 1 <= self.b_win)
@@ -168,7 +191,7 @@ class CBFFilter:
         s_x, s_bar, J = self.lin(x, x_bar)
         t2 = time.perf_counter()
         Sigma = None
-        if self.covariance is not None and cfg.lam > 0:
+        if self.covariance is not None and (self.lam_rows > 0).any():
             Sigma = _np(self.covariance(x, u_nom)).reshape(self.n, self.n)
         t3 = time.perf_counter()
         b_x = self._b(s_x)[0]
@@ -180,7 +203,7 @@ class CBFFilter:
         else:
             sigma = np.zeros(R)
         b_hist = np.where(self.a_win > t, np.maximum(b_x, 0.0), b_x)
-        rhs = cfg.lam * sigma + (1.0 - cfg.alpha) * b_hist
+        rhs = self.lam_rows * sigma + (1.0 - cfg.alpha) * b_hist
         A = J @ G                                       # ds/du (K, m)
         # Linear rows: b(s̄) + grad'A du >= rhs - e.
         # SOC rows:    ||L'(s̄ + A du)||^2 <= q'(s̄ + A du) + c - rhs + e.

@@ -39,9 +39,12 @@ class CBFConfig:
                             "the interior-point solve (kept only if it passes the KKT check): ~1e-12 "
                             "accurate u instead of ~1e-4, as the heavy slack term dominates the objective")
     n_z: int = _f(20, "dropout samples N_z for the moment-matched covariance (model_callables); paper: 20")
-    calibrate: bool = _f(True, "scale the dropout covariance per state by the ratio of the squared one-step errors "
-                               "of the previous cycle's model on the runs it had not seen (the last policy's) to "
-                               "its predicted variance (never below 1); off = the paper's raw dropout variance")
+    calibrate: bool = _f(True, "from cycle 2 on, raise lambda per barrier row to the conformal quantile of the "
+                               "previous model's normalised one-step errors (b_j(predicted) - b_j(real)) / sigma_j "
+                               "on the runs its policy collected, which it had not seen (stlctl.safety.calibration); "
+                               "off = the paper's lambda for every row")
+    calibrate_delta: float = _f(0.01, "miss rate of that quantile: lambda_j is exceeded by at most this share of "
+                                      "fresh one-step errors (split conformal)")
     backend: str = _f("clarabel", "'clarabel': canonical matrices built once, Clarabel's own API with data "
                                   "updates (fast path); 'cvxpy': the same problem through cvxpy Parameters")
     jacobian: str = _f("central", "signal Jacobian ds/dx': 'central' differences in one batched forward "
@@ -66,6 +69,8 @@ class CBFConfig:
             object.__setattr__(self, "solver_options", tuple(self.solver_options.items()))
         if not 0.0 <= self.alpha <= 1.0:
             raise ValueError(f"alpha: must be in [0, 1], got {self.alpha}")
+        if not 0.0 < self.calibrate_delta < 1.0:
+            raise ValueError(f"calibrate_delta: must be in (0, 1), got {self.calibrate_delta}")
         if self.lam < 0:
             raise ValueError(f"lam: must be >= 0, got {self.lam}")
         if not self.slack_penalty > 0:

@@ -45,6 +45,12 @@ class NumpyModel:
         if check:
             self._check(model)
 
+    def reseed(self, seed: int) -> None:
+        """Restart the mask stream at ``seed`` (and drop the cached samples), so what follows depends
+        on ``seed`` alone and not on how many masks earlier calls drew (evaluation reseeds per run)."""
+        self.rng = np.random.default_rng(seed)
+        self._x = None
+
     def _mlp(self, xs: np.ndarray, hidden: list, out: tuple, masks: list) -> np.ndarray:
         """Every row sees the same input ``xs (n,)``: the first layer is computed once, then masked."""
         if not hidden:  # no hidden layer, no dropout: every row is the deterministic model

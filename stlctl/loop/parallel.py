@@ -1,0 +1,198 @@
+"""Evaluation episodes spread over worker processes, with results independent of the worker count.
+
+Evaluating a cycle (100 starts x 2 modes) is a large share of a run, and the training itself is
+single-threaded, so the other cores idle meanwhile. Episodes are independent: each worker process
+builds its own system, controller and filter and runs a contiguous chunk of the episode indices in
+both modes, sending every finished :class:`~stlctl.loop.collect.Episode` back over a pipe.
+
+Workers are *forked* so the factories (closures over a model and a policy) need no pickling: the
+job is left in a module variable just before forking and each child reads its copy. Where fork
+is unavailable (or this process may not have children) the episodes run in this process.
+
+Determinism: before each episode the controller and the filter are reseeded (their ``reseed``
+method, if they have one) from ``(seed, index, mode)`` alone, so an episode's result is the same
+whichever process runs it and whatever ran before it there.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing as mp
+import os
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass
+from multiprocessing.connection import Connection, wait
+from typing import Any
+
+import numpy as np
+import torch
+
+from stlctl.loop.collect import Controller, Episode, SafetyFilter, run_episode
+from stlctl.robots.descriptor import RobotSpec
+from stlctl.robots.system import System
+from stlctl.spec import Spec
+
+MODE_IDS = {"cbf": 0, "no_cbf": 1}
+MAX_AUTO_WORKERS = 4  # beyond this the fork and per-worker setup (filter, solver) outweigh the gain
+
+
+class EvaluationWorkerError(RuntimeError):
+    """An evaluation worker raised (the message carries its traceback) or died without reporting."""
+
+
+@dataclass
+class EvalJob:
+    """Everything a worker needs; reaches the children by fork, never by pickling."""
+
+    spec: Spec
+    robot: RobotSpec
+    make_controller: Callable[[], Controller]
+    modes: list[tuple[str, Callable[[], SafetyFilter] | None]]  # (mode, filter factory or None)
+    x0s: list[np.ndarray]
+    seed: int
+    emergency_stop: bool
+
+
+_JOB: EvalJob | None = None  # set by the parent only while it forks workers
+
+
+def episode_seeds(seed: int, index: int, mode: str) -> tuple[int, int]:
+    """``(controller seed, filter seed)`` of episode ``index`` in ``mode``: from these three alone."""
+    a, b = np.random.SeedSequence([int(seed), int(index), MODE_IDS[mode]]).generate_state(2)
+    return int(a), int(b)
+
+
+def usable_cpus() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def worker_count(requested: int, episodes: int) -> int:
+    """Processes to use: ``requested`` (0 = ``min(usable CPUs, 4)``), never more than the episodes."""
+    if requested < 0:
+        raise ValueError(f"eval_workers must be >= 0 (0 = automatic), got {requested}")
+    if requested == 0:
+        requested = min(usable_cpus(), MAX_AUTO_WORKERS)
+    return max(1, min(requested, episodes))
+
+
+def can_fork() -> bool:
+    return "fork" in mp.get_all_start_methods() and not mp.current_process().daemon
+
+
+def _reseed(obj: object, seed: int) -> None:
+    hook = getattr(obj, "reseed", None)
+    if callable(hook):
+        hook(seed)
+
+
+def run_chunk(job: EvalJob, system: System, lo: int, hi: int, emit: Callable[[str, int, Episode], None]) -> None:
+    """Episodes ``lo..hi-1`` in every mode on ``system``, each passed to ``emit(mode, index, episode)``."""
+    for mode, make_filter in job.modes:
+        ctrl = job.make_controller()
+        filt = make_filter() if make_filter is not None else None
+        for i in range(lo, hi):
+            c_seed, f_seed = episode_seeds(job.seed, i, mode)
+            _reseed(ctrl, c_seed)
+            _reseed(filt, f_seed)
+            emit(mode, i, run_episode(system, job.robot, job.x0s[i], job.spec.horizon, ctrl, job.spec.barriers,
+                                      filt, job.emergency_stop))
+
+
+def run_episodes(job: EvalJob, workers: int = 1,
+                 progress: Callable[[int], None] | None = None) -> dict[str, list[Episode]]:
+    """Every episode of ``job`` by mode, in index order; ``progress(1)`` per finished episode."""
+    n = len(job.x0s)
+    runs: dict[str, list[Any]] = {mode: [None] * n for mode, _ in job.modes}
+
+    def store(mode: str, i: int, ep: Episode) -> None:
+        runs[mode][i] = ep
+        if progress is not None:
+            progress(1)
+
+    workers = worker_count(workers, n)
+    if workers > 1 and can_fork():
+        _run_forked(job, workers, store)
+    else:
+        system = job.robot.make_system()
+        try:
+            run_chunk(job, system, 0, n, store)
+        finally:
+            system.close()
+    return runs
+
+
+def _worker(lo: int, hi: int, conn: Connection) -> None:
+    """A child's whole life: its chunk, one message per episode, then ``done`` (or ``error``).
+
+    It leaves by ``os._exit``: the fork copied the parent's locks in whatever state its other
+    threads held them (a progress display, logging), and the normal exit path (flushing a
+    redirected ``sys.stdout``, finalisers) could wait on one forever.
+    """
+    torch.set_num_threads(1)  # one process per core; torch's own threads would fight the others
+    code = 1
+    try:
+        job = _JOB
+        if job is None:
+            raise RuntimeError("evaluation worker started without a job (not forked by run_episodes?)")
+        system = job.robot.make_system()
+        try:
+            run_chunk(job, system, lo, hi, lambda mode, i, ep: conn.send(("episode", mode, i, ep)))
+        finally:
+            system.close()
+        conn.send(("done",))
+        code = 0
+    except BaseException:  # everything goes back to the parent, which raises
+        with contextlib.suppress(Exception):
+            conn.send(("error", traceback.format_exc()))
+    finally:
+        conn.close()
+        os._exit(code)
+
+
+def _run_forked(job: EvalJob, workers: int, store: Callable[[str, int, Episode], None]) -> None:
+    global _JOB
+    ctx = mp.get_context("fork")
+    chunks = [(int(c[0]), int(c[-1]) + 1) for c in np.array_split(np.arange(len(job.x0s)), workers) if len(c)]
+    procs: dict[Connection, tuple[Any, int, int]] = {}
+    _JOB = job
+    try:
+        for lo, hi in chunks:
+            recv, send = ctx.Pipe(duplex=False)
+            proc = ctx.Process(target=_worker, args=(lo, hi, send), name=f"stlctl-eval-{lo}-{hi - 1}", daemon=True)
+            proc.start()
+            send.close()  # only the child holds the write end now: its exit shows as EOF here
+            procs[recv] = (proc, lo, hi)
+        _JOB = None
+        pending = dict(procs)
+        while pending:
+            for conn in wait(list(pending)):
+                proc, lo, hi = pending[conn]
+                try:
+                    msg = conn.recv()
+                except EOFError:
+                    proc.join()
+                    raise EvaluationWorkerError(f"the evaluation worker for episodes {lo}..{hi - 1} exited "
+                                                f"(code {proc.exitcode}) without reporting") from None
+                if msg[0] == "episode":
+                    store(msg[1], msg[2], msg[3])
+                elif msg[0] == "done":
+                    del pending[conn]
+                else:
+                    raise EvaluationWorkerError(f"evaluation of episodes {lo}..{hi - 1} failed in a worker "
+                                                f"process:\n{msg[1]}")
+    finally:
+        _JOB = None
+        for proc, _, _ in procs.values():
+            if proc.is_alive():
+                proc.terminate()
+        for proc, _, _ in procs.values():
+            proc.join(timeout=10.0)
+            if proc.is_alive():  # SIGTERM ignored: no zombie may outlive the evaluation
+                proc.kill()
+                proc.join()
+        for conn in procs:
+            conn.close()
