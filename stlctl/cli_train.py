@@ -281,3 +281,27 @@ def eval_cmd(
         return
     out.print(table_for(res, f"{run.path} cycle {k}: {episodes} initial states; {res['system_runs']} system runs, "
                              f"{res['transitions']} transitions"))
+
+
+@app.command("report")
+def report_cmd(
+    runs: Annotated[list[Path], typer.Argument(help="Run directories (e.g. the same task with several seeds).")],
+) -> None:
+    """Per-cycle tables (Markdown, the paper's Table I form) of one or more runs, their wall time per
+    phase and step latencies, and their spread across runs (seeds)."""
+    from stlctl.loop.report import cycle_rows, phase_line, spread_markdown, table_markdown
+
+    with _loop_errors():
+        from stlctl.runs import RunDir
+
+        opened = [RunDir.open(r) for r in runs]
+        rows = {str(r.path): cycle_rows(r) for r in opened}
+    for path, rs in rows.items():
+        cfg = RunDir(Path(path)).config()
+        seed = (cfg.get("train") or {}).get("seed", "?")
+        out.print(f"\n{path} (seed {seed})", markup=False, soft_wrap=True)
+        out.print(table_markdown(rs), markup=False, soft_wrap=True)
+        out.print(phase_line(RunDir(Path(path))), markup=False, soft_wrap=True)
+    if len(rows) > 1:
+        out.print("\nacross runs: mean (min-max)", markup=False, soft_wrap=True)
+        out.print(spread_markdown(list(rows.values())), markup=False, soft_wrap=True)

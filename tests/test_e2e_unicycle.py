@@ -42,3 +42,10 @@ def test_train_then_eval_reach_avoid_on_the_unicycle(tmp_path: Path) -> None:
         assert set(doc[mode]) == {"success_rate", "unsafe_rate", "mean_robustness"}
         assert 0.0 <= doc[mode]["success_rate"] <= 1.0
     assert doc["cbf"]["unsafe_rate"] == 0.0
+
+    r = CliRunner().invoke(app, ["report", str(run), str(run)])  # twice: the spread table appears
+    assert r.exit_code == 0, r.output
+    assert "| cycle | w/ CBF success |" in r.output and "wall time:" in r.output
+    assert "across runs: mean (min-max)" in r.output
+    pct = f"{100 * res['cbf']['success_rate']:.0f}%"
+    assert f"| 1 | {pct} |" in r.output
