@@ -8,6 +8,7 @@ runs, rollouts and iterations, and a smaller network, so it fits the suite's tim
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import pytest
@@ -43,7 +44,8 @@ def test_train_then_eval_reach_avoid_on_the_unicycle(tmp_path: Path) -> None:
         assert 0.0 <= doc[mode]["success_rate"] <= 1.0
     assert doc["cbf"]["unsafe_rate"] == 0.0
 
-    r = CliRunner().invoke(app, ["report", str(run), str(run)])  # twice: the spread table appears
+    shutil.copytree(run, tmp_path / "copy")  # two runs: the spread table appears
+    r = CliRunner().invoke(app, ["report", str(run), str(tmp_path / "copy")])
     assert r.exit_code == 0, r.output
     assert "| cycle | w/ CBF success |" in r.output and "wall time:" in r.output
     assert "across runs: mean (min-max)" in r.output
