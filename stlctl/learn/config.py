@@ -29,8 +29,8 @@ class ModelConfig:
     n_samples: int = _f(20, "dropout samples N_z for the moment-matched covariance; paper: 20")
     lr: float = _f(1e-3, "Adam learning rate; authors' code: 1e-3")
     weight_decay: float = _f(0.0, "Adam weight decay (L2); the authors use none")
-    batch_size: int = _f(128, "mini-batch size; authors' code: 32, which fits no better and is 2-3x slower "
-                                  "(benchmarks/learning.py)")
+    batch_size: int = _f(128, "mini-batch size; authors' code: 32, whose held-out error is 6% lower but which "
+                                  "takes 4x as long (benchmarks/learning.py)")
     max_epochs: int = _f(300, "upper bound on epochs over the training split; authors' code: 200")
     patience: int = _f(50, "stop after this many epochs without a better held-out loss (Baxter, seed 1, first "
                            "data, same split: median one-step joint error 0.012 rad with 20, 0.010 with 50)")
