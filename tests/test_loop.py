@@ -89,6 +89,26 @@ def test_train_small_run_writes_a_complete_run_directory(tmp_path: Path) -> None
     assert "state_dict" in state and state["versions"]["torch"] == torch.__version__
     cfg = run.config()
     assert cfg["format_version"] == FORMAT_VERSION and "torch" in cfg["versions"]
+    # cycle 2's filter: per-row lambdas from model 1's errors on the runs policy 1 collected
+    cal = json.loads((run.cycle_dir(2) / "calibration.json").read_text())
+    assert not (run.cycle_dir(1) / "calibration.json").exists()
+    assert len(cal["lam_rows"]) == len(tr.spec.barriers) > 0 and min(cal["lam_rows"]) >= tr.cfg.cbf.lam
+    assert cal["transitions"] == sum(len(u) for _, u, m in run.iter_runs() if m["phase"] == "collect")
+    filt = tr.make_filter(tr.load_model(2), 2, "eval")
+    np.testing.assert_array_equal(filt.lam_rows, cal["lam_rows"])
+
+
+def test_held_out_split_is_stable_as_data_grow(tmp_path: Path) -> None:
+    tr = make_trainer(tmp_path / "run")
+    tr.step_init()
+    before = tr.val_mask()
+    assert before.dtype == torch.bool and len(before) == len(tr.transitions())
+    assert 0 < int(before.sum()) < len(before)  # about val_fraction of the transitions
+    states, controls, _ = next(iter(tr.run.iter_runs()))
+    tr.run.append_run(states, controls, phase="collect", cycle=1, index=0, estop_step=None)
+    after = tr.val_mask()
+    assert torch.equal(after[: len(before)], before)  # no transition changed sides
+    assert len(after) == len(before) + len(controls)
 
 
 @pytest.mark.slow

@@ -176,3 +176,18 @@ def test_save_load_round_trip(trained: DynamicsModel, tmp_path) -> None:
     with pytest.raises(CheckpointError, match="LSTMPolicy"):
         from stlctl.learn.checkpoint import load_policy
         load_policy(tmp_path / "model.pt")
+
+
+def test_given_held_out_split_is_used_and_checked() -> None:
+    data = double_integrator(200, 3)
+    mask = torch.zeros(200, dtype=torch.bool)
+    mask[::5] = True  # 40 held out
+    cfg = ModelConfig(batch_size=64, max_epochs=2)
+    stats = train_model(DynamicsModel(4, 2, hidden=(16,)), data, cfg, val_mask=mask)
+    assert stats["n_val"] == 40 and stats["n_train"] == 160
+    few = torch.zeros(200, dtype=torch.bool)
+    few[:3] = True  # fewer than min_val: the random split of val_fraction is used instead
+    stats = train_model(DynamicsModel(4, 2, hidden=(16,)), data, cfg, val_mask=few)
+    assert stats["n_val"] == round(cfg.val_fraction * 200)
+    with pytest.raises(ValueError, match="val_mask"):
+        train_model(DynamicsModel(4, 2, hidden=(16,)), data, cfg, val_mask=mask[:10])
