@@ -160,7 +160,7 @@ class Trainer:
                 if m.get("phase") == "collect" and m.get("cycle") == k - 1 and len(u)]
         if not runs or not self.spec.barriers:
             return
-        filt = self.make_filter(self.load_model(k - 1), k, "model")  # cycle k has no calibration.json yet
+        filt = self.make_filter(self.load_model(k - 1), k, "model")  # its lambdas play no part in the scores
         scores = normalised_scores(filt, runs)
         lam = row_lambdas(scores, self.cfg.cbf.lam, self.cfg.cbf.calibrate_delta)
         with warnings.catch_warnings():  # a row without any finite score (never active) gives NaN, as meant

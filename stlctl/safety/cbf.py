@@ -20,6 +20,8 @@ linearised row is a sound inner approximation. ``sigma_j^2 = g_j' Sigma g_j`` wi
 covariance of ``x'``. ``b_j(x)`` is evaluated on the real state; at the first step of a row's
 window (``t < a_j``, so ``b_j(x_t) >= 0`` was never required) a negative ``b_j(x_t)`` is replaced by 0
 so the row still asks for ``b_j(x') >= lam sigma_j`` (the literal formula would allow ``b_j(x') < 0``).
+``lam`` can differ per row (:meth:`CBFFilter.set_row_lambdas`); the learning loop sets it from a
+conformal calibration of the model's errors (:mod:`stlctl.safety.calibration`).
 
 Per step only numbers change: the program (:mod:`stlctl.safety.qp`) is built once per filter, with
 inactive rows made vacuous by their values. Two exact shortcuts: when ``u_nom`` already meets
