@@ -36,22 +36,11 @@ SIGMA_FLOOR = 1e-9  # a row the model is certain about (sigma ~ 0) gives no scor
 def normalised_scores(filt: CBFFilter, runs: Iterable[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
     """``z (N, R)`` over every transition of ``runs`` (``states (L+1, n)``, ``controls (L, m)``);
     NaN where a row is inactive at the next step or its ``sigma`` is below ``SIGMA_FLOOR``."""
-    if filt.covariance is None:
-        raise ValueError("calibration needs the model's covariance")
     rows = []
     for states, controls in runs:
         for t in range(len(controls)):
-            x, u, x_next = states[t], controls[t], states[t + 1]
-            F, G = filt.dynamics(x)
-            F = np.asarray(F, dtype=np.float64).reshape(filt.n)
-            G = np.asarray(G, dtype=np.float64).reshape(filt.n, filt.m)
-            x_hat = F + G @ np.asarray(u, dtype=np.float64)
-            _, s_hat, J = filt.lin(x, x_hat)
-            b_hat, Qs = filt._b(s_hat)
-            gx = (2.0 * Qs + filt.q) @ J
-            cov = np.asarray(filt.covariance(x, u), dtype=np.float64).reshape(filt.n, filt.n)
-            sigma = np.sqrt(np.maximum(((gx @ cov) * gx).sum(1), 0.0))
-            z = (b_hat - filt.barrier_values(x_next)) / np.maximum(sigma, SIGMA_FLOOR)
+            b_hat, sigma = filt.predict_rows(states[t], controls[t])
+            z = (b_hat - filt.barrier_values(states[t + 1])) / np.maximum(sigma, SIGMA_FLOOR)
             z[~filt.active(t) | (sigma < SIGMA_FLOOR)] = np.nan
             rows.append(z)
     return np.array(rows).reshape(-1, filt.R)

@@ -148,6 +148,25 @@ class CBFFilter:
             lhs = lhs - np.bincount(self.soc_of_row, (P @ du + r) ** 2, minlength=self.R)
         return bool((lhs >= 0.0).all())
 
+    @staticmethod
+    def _sigma(grad: np.ndarray, J: np.ndarray, Sigma: np.ndarray) -> np.ndarray:
+        """``sigma_j = sqrt(g_j' Sigma g_j)`` with ``g_j = J' grad_j`` (``d b_j / d x'``), per row."""
+        gx = grad @ J
+        return np.sqrt(np.maximum(((gx @ Sigma) * gx).sum(1), 0.0))
+
+    def predict_rows(self, x, u) -> tuple[np.ndarray, np.ndarray]:
+        """``b_j(x̂')`` and ``sigma_j`` for the model's prediction ``x̂' = F(x) + G(x) u`` of the next
+        state, exactly as :meth:`certify` forms them at ``u_nom = u`` (for calibrating the margins)."""
+        if self.covariance is None:
+            raise ValueError("predicted spreads need the model's covariance")
+        x, u = _np(x), _np(u)
+        F, G = self.dynamics(x)
+        x_hat = _np(F).reshape(self.n) + _np(G).reshape(self.n, self.m) @ u
+        _, s_hat, J = self.lin(x, x_hat)
+        b_hat, Qs = self._b(s_hat)
+        Sigma = _np(self.covariance(x, u)).reshape(self.n, self.n)
+        return b_hat, self._sigma(2.0 * Qs + self.q, J, Sigma)
+
     def violated(self, x: np.ndarray, t: int) -> np.ndarray:
         """Rows required at step ``t`` (``a_j <= t <= b_j``) with ``b_j(x_t) <= 0``: the emergency stop."""
         if not self.R:
@@ -199,11 +218,7 @@ class CBFFilter:
         b_x = self._b(s_x)[0]
         b_bar, Qs_bar = self._b(s_bar)
         grad = 2.0 * Qs_bar + self.q                    # d b_j / d s at s̄   (R, K)
-        if Sigma is not None:
-            gx = grad @ J                               # d b_j / d x' at x̄'  (R, n)
-            sigma = np.sqrt(np.maximum(((gx @ Sigma) * gx).sum(1), 0.0))
-        else:
-            sigma = np.zeros(R)
+        sigma = self._sigma(grad, J, Sigma) if Sigma is not None else np.zeros(R)
         b_hist = np.where(self.a_win > t, np.maximum(b_x, 0.0), b_x)
         rhs = self.lam_rows * sigma + (1.0 - cfg.alpha) * b_hist
         A = J @ G                                       # ds/du (K, m)
