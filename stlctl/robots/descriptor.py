@@ -39,7 +39,8 @@ import yaml
 
 from stlctl.robots.system import SignalFn, System, signal_maps, systems
 
-ROBOTS_DIR = Path(__file__).resolve().parents[2] / "robots"
+# The packaged descriptors (they ship in the wheel); the repo's ./robots is a link to them.
+ROBOTS_DIR = Path(__file__).resolve().parents[1] / "resources" / "robots"
 
 
 class DescriptorError(ValueError):

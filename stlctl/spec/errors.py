@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from stlctl.errors import UserError
 from stlctl.spec.ast import NOPOS, Pos
 
 
@@ -23,7 +24,7 @@ class Source:
         return lines[n - 1] if 1 <= n <= len(lines) else ""
 
 
-class SpecError(Exception):
+class SpecError(UserError):
     """An error in a ``.stl`` spec, with its location."""
 
     kind = "error"
