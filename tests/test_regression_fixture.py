@@ -1,0 +1,117 @@
+"""Bit-for-bit regression of the whole loop against numbers recorded before issue 9's restructuring.
+
+``tests/fixtures/regression_unicycle.json`` was written by running this module as a script
+(``python tests/test_regression_fixture.py``) on the code as it stood before the loop was split
+(commit d9d22ea): ``stlctl train`` on the unicycle reach-avoid task with small settings and a
+fixed seed, two cycles. The test runs the same command on the current code and asserts that every
+evaluation number, every model/policy training statistic, the data collected, the calibration and
+the final weights are identical. Only wall-clock measurements (milliseconds, seconds) are left out.
+
+It goes through the command line on purpose: that interface is what the restructuring keeps.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from typer.testing import CliRunner
+
+import stlctl
+
+FIXTURE = Path(__file__).resolve().parent / "fixtures" / "regression_unicycle.json"
+SETTINGS = {"n_init_runs": 12, "runs_per_cycle": 4, "eval_episodes": 8, "eval_workers": 1,
+            "explore.amplitude": 0.6, "explore.correlation": 0.5, "explore.target_survival": 0.5,
+            "model.hidden": "[32, 32]", "model.max_epochs": 30, "policy.layers": 1, "policy.width": 16,
+            "improve.n_rollouts": 16, "improve.max_iterations": 30, "improve.min_iterations": 2,
+            "improve.val_size": 16, "improve.val_every": 4}
+SEED, CYCLES = 5, 2
+TIMING = ("_ms", "seconds", "time", "ms_")  # wall-clock numbers: never reproducible
+
+
+def _is_timing(key: str) -> bool:
+    return any(t in key for t in TIMING)
+
+
+def _numbers(d: Any) -> Any:
+    """``d`` without its wall-clock entries (recursively)."""
+    if isinstance(d, dict):
+        return {k: _numbers(v) for k, v in d.items() if not _is_timing(k)}
+    if isinstance(d, list):
+        return [_numbers(v) for v in d]
+    return d
+
+
+def weights_sha256(path: Path) -> str:
+    """Checksum of a checkpoint's tensors (names, dtypes, shapes and raw bytes, sorted by name)."""
+    state = torch.load(path, weights_only=True)["state_dict"]
+    h = hashlib.sha256()
+    for name in sorted(state):
+        t = state[name].detach().cpu().contiguous()
+        h.update(f"{name}:{t.dtype}:{tuple(t.shape)}".encode())
+        h.update(t.numpy().tobytes() if t.dtype != torch.bfloat16 else t.float().numpy().tobytes())
+    return h.hexdigest()
+
+
+def data_sha256(run: Path) -> str:
+    h = hashlib.sha256()
+    for p in sorted((run / "data").glob("run-*.npz")):
+        with np.load(p) as z:
+            h.update(np.ascontiguousarray(z["states"]).tobytes())
+            h.update(np.ascontiguousarray(z["controls"]).tobytes())
+            meta = {k: v for k, v in json.loads(str(z["meta"])).items() if not _is_timing(k)}
+            h.update(json.dumps(meta, sort_keys=True).encode())
+    return h.hexdigest()
+
+
+def measure(run: Path) -> dict[str, Any]:
+    """Train the fixture's run in ``run`` through the CLI and collect every reproducible number."""
+    from stlctl.cli import app
+
+    spec = Path(stlctl.__file__).resolve().parent / "resources" / "specs" / "reach_avoid.stl"
+    sets = [a for k, v in SETTINGS.items() for a in ("--set", f"{k}={v}")]
+    r = CliRunner().invoke(app, ["train", str(spec), "--robot", "unicycle", "--run", str(run),
+                                 "--seed", str(SEED), "--cycles", str(CYCLES), *sets])
+    assert r.exit_code == 0, r.output
+    out: dict[str, Any] = {"eval": {}, "weights": {}, "metrics": [], "calibration": {}}
+    for k in range(1, CYCLES + 1):
+        d = run / "cycles" / f"{k:03d}"
+        out["eval"][str(k)] = _numbers(json.loads((d / "eval.json").read_text()))
+        out["weights"][str(k)] = {"model": weights_sha256(d / "model.pt"), "policy": weights_sha256(d / "policy.pt")}
+        if (d / "calibration.json").exists():
+            out["calibration"][str(k)] = json.loads((d / "calibration.json").read_text())
+    for line in (run / "metrics.jsonl").read_text().splitlines():
+        rec = json.loads(line)
+        if rec["event"] != "step":
+            out["metrics"].append(_numbers(rec))
+    out["data"] = data_sha256(run)
+    out["data_files"] = len(list((run / "data").glob("run-*.npz")))
+    return out
+
+
+def test_loop_reproduces_the_recorded_fixture_bit_for_bit(tmp_path: Path) -> None:
+    want = json.loads(FIXTURE.read_text())
+    got = json.loads(json.dumps(measure(tmp_path / "run")))  # the same JSON round trip as the record
+    assert got["weights"] == want["weights"]
+    assert got["data"] == want["data"] and got["data_files"] == want["data_files"]
+    assert got["eval"] == want["eval"]
+    assert got["calibration"] == want["calibration"]
+    assert got["metrics"] == want["metrics"]
+
+
+if __name__ == "__main__":  # record the fixture (only on the code the fixture is meant to pin)
+    import tempfile
+
+    torch.set_num_threads(1)
+    with tempfile.TemporaryDirectory() as tmp:
+        doc = measure(Path(tmp) / "run")
+    doc["recorded_with"] = {"stlctl": str(Path(stlctl.__file__).parent), "argv": sys.argv,
+                            "settings": SETTINGS, "seed": SEED, "cycles": CYCLES}
+    FIXTURE.parent.mkdir(exist_ok=True)
+    FIXTURE.write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n")
+    print(f"wrote {FIXTURE}")
