@@ -38,7 +38,7 @@ def monitor_traces(spec_path: Path, paths: list[Path], robot: RobotSpec | None =
         key = (tuple(sorted(dims.items())) if dims else None, step)
         if key not in cache:
             if robot is not None:
-                spec = load_spec(spec_path, robot, step)
+                spec = load_spec(spec_path, robot, step, for_filter=False)
             else:
                 spec = _load_free(spec_path, dims or {}, step)
             cache[key] = (spec, compile_formula(spec.formula, semantics, nu=nu, temperature=temperature,
@@ -62,7 +62,7 @@ def _load_free(spec_path: Path, dims: dict[str, int], dt: float | None) -> Spec:
         raise SpecError(f"cannot read {spec_path}: {exc}") from None
     from stlctl.spec import parse_spec
 
-    return parse_spec(text, str(spec_path), dims, dt)
+    return parse_spec(text, str(spec_path), dims, dt, for_filter=False)
 
 
 __all__ = ["MonitorResult", "monitor_traces", "TraceError"]

@@ -19,7 +19,7 @@ Format::
     signals:
       p:   {state: [px, py]}      # components by state name
       q:   {slice: [0, 7]}        # state indices [start, stop)
-      tilt: {map: baxter_tilt}    # a registered differentiable output map
+      tilt: {map: link_tilt, link: tool}  # a differentiable output map (robots/signals.py)
     structure: {sincos: [[2, 3]]} # (sin, cos) state pairs the learner re-normalises
     scene: {...}                  # system-specific
     params: {...}                 # system-specific
@@ -37,28 +37,21 @@ import numpy as np
 import torch
 import yaml
 
-from stlctl.robots.system import SignalFn, System, signal_maps, systems
+from stlctl.errors import UserError
+from stlctl.resources import find_robot, robot_index
+from stlctl.robots.signals import MapContext, SignalDef, parse_signals
+from stlctl.robots.system import System, signal_maps, systems
 
 # The packaged descriptors (they ship in the wheel); the repo's ./robots is a link to them.
 ROBOTS_DIR = Path(__file__).resolve().parents[1] / "resources" / "robots"
 
 
-class DescriptorError(ValueError):
+class DescriptorError(UserError, ValueError):
     """A robot descriptor is invalid; the message names the file and the key."""
 
     def __init__(self, path: Path | str, key: str, message: str) -> None:
         self.path, self.key, self.detail = str(path), key, message
         super().__init__(f"{path}: {key}: {message}" if key else f"{path}: {message}")
-
-
-@dataclass(frozen=True)
-class SignalDef:
-    """One signal a spec can use: ``fn(states (..., n)) -> (..., dim)``, differentiable."""
-
-    name: str
-    dim: int
-    fn: SignalFn = field(repr=False, compare=False)
-    source: str = ""  # human description, e.g. "state[0:2]" or "map baxter_tool_position"
 
 
 @dataclass(frozen=True)
@@ -79,6 +72,7 @@ class RobotSpec:
     params: dict[str, Any] = field(default_factory=dict)
     train: dict[str, Any] = field(default_factory=dict)
     description: str = ""
+    extra: dict[str, Any] = field(default_factory=dict)  # the system's own top-level keys, validated
 
     @property
     def n_state(self) -> int:
@@ -99,25 +93,30 @@ class RobotSpec:
         return systems()[self.system](self)
 
 
-def list_descriptors(directory: Path = ROBOTS_DIR) -> list[Path]:
+def list_descriptors(directory: Path | None = None) -> list[Path]:
+    """Descriptors in ``directory``; by default the union of ./robots, $STLCTL_ROBOTS and the
+    packaged ones, first wins (:mod:`stlctl.resources`)."""
+    if directory is None:
+        return [p for p, _ in robot_index().values()]
     return sorted(directory.glob("*.yaml"))
 
 
-def resolve_robot_path(name_or_path: str, directory: Path = ROBOTS_DIR) -> Path:
-    """``baxter`` -> ``robots/baxter.yaml``; a path is taken as it is."""
+def resolve_robot_path(name_or_path: str, directory: Path | None = None) -> Path:
+    """``baxter`` -> ``baxter.yaml`` from the lookup order of :mod:`stlctl.resources` (or from
+    ``directory``); a path is taken as it is."""
     p = Path(name_or_path)
     if p.suffix in (".yaml", ".yml") or p.exists():
         if not p.exists():
             raise DescriptorError(p, "", "no such file")
         return p
-    cand = directory / f"{name_or_path}.yaml"
-    if not cand.exists():
+    cand = find_robot(name_or_path) if directory is None else directory / f"{name_or_path}.yaml"
+    if cand is None or not cand.exists():
         known = ", ".join(x.stem for x in list_descriptors(directory)) or "none"
         raise DescriptorError(name_or_path, "", f"unknown robot (known: {known}; or give a path to a .yaml)")
     return cand
 
 
-def load_robot(name_or_path: str | Path, directory: Path = ROBOTS_DIR) -> RobotSpec:
+def load_robot(name_or_path: str | Path, directory: Path | None = None) -> RobotSpec:
     path = resolve_robot_path(str(name_or_path), directory)
     try:
         raw = yaml.safe_load(path.read_text())
@@ -159,13 +158,12 @@ class _Validator:
         return self.raw[key]
 
     def robot(self) -> RobotSpec:
-        unknown = sorted(set(self.raw) - self.KNOWN)
-        if unknown:
-            raise self.err(unknown[0], f"unknown key (known: {', '.join(sorted(self.KNOWN))})")
         system = self.need("system")
-        registry = systems()
-        if system not in registry:
-            raise self.err("system", f"unknown system {system!r} (registered: {', '.join(sorted(registry))})")
+        system_cls = _system_class(system, self.path)
+        own = set(getattr(system_cls, "descriptor_keys", ()))
+        unknown = sorted(set(self.raw) - self.KNOWN - own)
+        if unknown:
+            raise self.err(unknown[0], f"unknown key (known: {', '.join(sorted(self.KNOWN | own))})")
         dt = _number(self.path, "dt", self.need("dt"))
         if dt <= 0:
             raise self.err("dt", f"must be > 0, got {dt}")
@@ -176,18 +174,25 @@ class _Validator:
         cnames, low, high = self._controls()
         init = self._init(len(states))
         sincos = self._structure(len(states))
-        signals = self._signals(states)
         for key in ("scene", "params", "train"):
             if not isinstance(self.raw.get(key, {}), dict):
                 raise self.err(key, "expected a mapping")
+        ctx = MapContext(self.path, states, dict(self.raw.get("params", {}) or {}),
+                         {k: self.raw[k] for k in own if k in self.raw})
+        validate_extra = getattr(system_cls, "validate_extra", None)
+        if validate_extra is not None:  # before the signals: their maps may need these keys
+            ctx = MapContext(ctx.path, states, ctx.params, dict(validate_extra(ctx)))
+        class_maps = getattr(system_cls, "descriptor_signal_maps", None)
+        signals = parse_signals(self.need("signals"), ctx, signal_maps(), self.err,
+                                class_maps(ctx) if class_maps is not None else None)
         robot = RobotSpec(
             name=str(self.raw.get("name", self.path.stem)), path=self.path, system=system, dt=dt,
             substeps=substeps, state_names=states, control_names=cnames, u_low=low, u_high=high,
             init=init, signals=signals, sincos_pairs=sincos, scene=dict(self.raw.get("scene", {})),
             params=dict(self.raw.get("params", {})), train=dict(self.raw.get("train", {})),
-            description=str(self.raw.get("description", "")),
+            description=str(self.raw.get("description", "")), extra=ctx.extra,
         )
-        check = getattr(registry[system], "check_descriptor", None)
+        check = getattr(system_cls, "check_descriptor", None)
         if check is not None:  # system-specific keys (scene, init) are checked at load, not at first use
             check(robot)
         return robot
@@ -249,54 +254,18 @@ class _Validator:
             out.append((pair[0], pair[1]))
         return tuple(out)
 
-    def _signals(self, states: tuple[str, ...]) -> dict[str, SignalDef]:
-        sigs = self.need("signals")
-        if not isinstance(sigs, dict) or not sigs:
-            raise self.err("signals", "expected a mapping name -> {state|slice|map}")
-        maps = signal_maps()
-        out: dict[str, SignalDef] = {}
-        for name, spec in sigs.items():
-            key = f"signals.{name}"
-            if not isinstance(spec, dict) or len(set(spec) & {"state", "slice", "map"}) != 1:
-                raise self.err(key, "expected exactly one of {state: [names]}, {slice: [start, stop]}, "
-                               "{map: NAME}")
-            if "state" in spec:
-                comps = spec["state"] if isinstance(spec["state"], list) else [spec["state"]]
-                bad = [c for c in comps if c not in states]
-                if bad:
-                    raise self.err(f"{key}.state",
-                                   f"unknown state {bad[0]!r} (states: {', '.join(states)})")
-                idx = [states.index(c) for c in comps]
-                out[name] = SignalDef(name, len(idx), _index_fn(idx), f"state[{', '.join(comps)}]")
-            elif "slice" in spec:
-                sl = spec["slice"]
-                if (not isinstance(sl, list) or len(sl) != 2 or not all(isinstance(v, int) for v in sl)
-                        or not 0 <= sl[0] < sl[1] <= len(states)):
-                    raise self.err(f"{key}.slice",
-                                   f"expected [start, stop] with 0 <= start < stop <= {len(states)}")
-                idx = list(range(sl[0], sl[1]))
-                out[name] = SignalDef(name, len(idx), _index_fn(idx), f"state[{sl[0]}:{sl[1]}]")  # noqa: E501
-            else:
-                mname = spec["map"]
-                if mname not in maps:
-                    known = ", ".join(sorted(maps))
-                    raise self.err(f"{key}.map", f"unknown signal map {mname!r} (known: {known})")
-                args = {k: v for k, v in spec.items() if k != "map"}
-                try:
-                    dim, fn = maps[mname].make(self.raw.get("params", {}) or {}, **args)
-                except (TypeError, ValueError, KeyError) as exc:
-                    raise self.err(key, f"bad arguments for map {mname!r}: {exc}") from None
-                out[name] = SignalDef(name, dim, fn, f"map {mname}")
-        return out
 
-
-def _index_fn(idx: list[int]) -> SignalFn:
-    index = torch.tensor(idx, dtype=torch.long)
-
-    def fn(states: torch.Tensor) -> torch.Tensor:
-        return states.index_select(-1, index.to(states.device))
-
-    return fn
+def _system_class(name: Any, path: Path) -> type[System]:
+    """The class for ``system: name`` (built-in, entry point or ``module:Class``; robots/plugins.py)."""
+    try:
+        from stlctl.robots.plugins import system_class  # here: plugins imports this module's error
+    except ModuleNotFoundError:  # plug-ins not installed yet: built-in systems only
+        registry = systems()
+        if name not in registry:
+            raise DescriptorError(path, "system", f"unknown system {name!r} "
+                                  f"(registered: {', '.join(sorted(registry))})") from None
+        return registry[name]
+    return system_class(name, path)
 
 
 def sample_states(robot: RobotSpec, n: int, seed: int = 0) -> np.ndarray:

@@ -61,8 +61,13 @@ class Spec:
 
 
 def parse_spec(text: str, name: str = "<spec>", signals: dict[str, int] | None = None,
-               dt: float | None = None, max_steps: int | None = None) -> Spec:
-    """Parse and check spec text; ``signals`` maps the robot's signal names to dimensions."""
+               dt: float | None = None, max_steps: int | None = None, for_filter: bool = True) -> Spec:
+    """Parse and check spec text; ``signals`` maps the robot's signal names to dimensions.
+
+    ``for_filter``: also classify ``safety`` into barrier rows for the CBF filter, which restricts
+    its conjuncts to ``G[a,b] (affine or quadratic predicate)``. Monitoring passes False: any
+    formula may be monitored, the restriction is only for building a filter (``check --robot``, ``train``).
+    """
     source = Source(text, name)
     parsed = parse_text(text, name, signals, dt)
     if parsed.task is None and parsed.safety is None:
@@ -70,8 +75,10 @@ def parse_spec(text: str, name: str = "<spec>", signals: dict[str, int] | None =
                                 "add a line like: task = F[0, 10] (p in goal)").with_source(source)
     formula = make_and([f for f in (parsed.task, parsed.safety) if f is not None])
     try:
-        barriers = tuple(classify_safety(parsed.safety, formula_text))
+        barriers = tuple(classify_safety(parsed.safety, formula_text)) if for_filter else ()
     except SafetyClassError as exc:
+        note = "only the safety filter (check --robot, train) needs this form; `stlctl monitor` takes any formula"
+        exc.hint = f"{exc.hint}; {note}" if exc.hint else note
         raise exc.with_source(source) from None
     spec = Spec(source, parsed.task, parsed.safety, formula, dt, parsed.regions, parsed.consts, barriers)
     if max_steps is not None and spec.horizon > max_steps:
@@ -84,7 +91,7 @@ def parse_spec(text: str, name: str = "<spec>", signals: dict[str, int] | None =
 
 
 def load_spec(path: str | Path, robot: RobotSpec | None = None, dt: float | None = None,
-              max_steps: int | None = None) -> Spec:
+              max_steps: int | None = None, for_filter: bool = True) -> Spec:
     """Read a ``.stl`` file; with a robot, its signals and dt (``dt`` overrides the robot's)."""
     p = Path(path)
     try:
@@ -98,4 +105,4 @@ def load_spec(path: str | Path, robot: RobotSpec | None = None, dt: float | None
         dt = robot.dt
     if max_steps is None and robot is not None:
         max_steps = robot.train.get("run_steps")
-    return parse_spec(text, str(p), signals, dt, max_steps)
+    return parse_spec(text, str(p), signals, dt, max_steps, for_filter)
