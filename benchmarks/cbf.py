@@ -5,10 +5,10 @@
 Shapes: Baxter (n = 14, m = 7; specs/baxter_pick_place.stl: 2 affine rows + 1 convex ball row on
 the forward-kinematics tool point, and a 5-row variant adding an affine tilt row and a concave
 workspace ball), fire-fighting (n = 12, m = 6; specs/firefighting.stl: 3 pairwise-distance convex
-rows + 12 arena faces). The model is stlctl.learn.model.DynamicsModel at the paper's size
+rows + 12 arena faces). The model is stlctl.learn.DynamicsModel at the paper's size
 (2 x 128, dropout 0.05; untrained, standardised on synthetic transitions so its predictions are
 small steps), with ``dynamics = model.fg`` and a covariance from N_z = 20 dropout samples, through
-stlctl.safety.model_callables: its numpy snapshot (default) or torch (``model.fg``/``model.moments``). Every
+``model.filter_callables``: its numpy snapshot (default) or torch (``model.fg``/``model.moments``). Every
 step is timed end to end (``info['total_ms']``) with its breakdown. "solve every step" disables the
 pre-check that returns a nominal control that already meets every row without calling the solver
 (the worst case); "default" is the filter as shipped on the same states. One torch thread.
@@ -26,9 +26,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from stlctl.learn.model import DynamicsModel
+from stlctl.learn import DynamicsModel
 from stlctl.robots.descriptor import load_robot
-from stlctl.safety import CBFConfig, CBFFilter, model_callables
+from stlctl.safety import CBFConfig, CBFFilter
 from stlctl.spec import load_spec, parse_spec
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -70,8 +70,8 @@ def fleet_states(robot, rng: np.random.Generator, k: int) -> tuple[np.ndarray, n
 def shape(name: str, robot, barriers, X, dX, rng, args, weights=None) -> list[tuple[str, dict]]:
     """All variants of one shape, interleaved step by step so that they share the machine's load."""
     model = stand_in_model(robot, X, dX)
-    callables = {"numpy": model_callables(model, n_z=20, fast=True),
-                 "torch": model_callables(model, n_z=20, generator=torch.Generator().manual_seed(1), fast=False)}
+    callables = {"numpy": model.filter_callables(n_z=20, fast=True),
+                 "torch": model.filter_callables(n_z=20, generator=torch.Generator().manual_seed(1), fast=False)}
     U = rng.uniform(robot.u_low, robot.u_high, (len(X), robot.n_control))
     slow = max(1, args.steps // args.cvxpy_steps)
     # (backend, Jacobian, pre-check, model path, run every k-th step)
@@ -123,7 +123,7 @@ Reading the columns:
   torch forward kinematics and the largest part; the 5-row variant pays it twice, because `p`
   and `tilt` are separate maps that each run the whole chain. `autograd` (`torch.func.jacrev`) is
   the exact alternative, 7-10x slower at these sizes.
-- *dynamics* + *covariance* are the model: `model_callables` runs a numpy snapshot of the
+- *dynamics* + *covariance* are the model: `model.filter_callables` runs a numpy snapshot of the
   `DynamicsModel` (deterministic row + 20 dropout rows in one batch; the covariance then only
   forms `F_k + G_k u`). The `torch` rows use `model.fg` + `model.moments` instead.
 - *solve* is Clarabel's own `DefaultSolver.update` + `solve` on matrices built once (fast path) or

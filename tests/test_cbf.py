@@ -277,17 +277,16 @@ def test_central_differences_match_autograd():
     assert fd.cols.tolist() == list(range(6)) and np.abs(b[2][:, 6]).max() == 0.0
 
 
-def test_model_callables_with_learned_model():
-    model_mod = pytest.importorskip("stlctl.learn.model")
-    from stlctl.safety import model_callables
+def test_filter_callables_of_the_learned_model():
+    from stlctl.learn import DynamicsModel
 
     torch.manual_seed(0)
-    model = model_mod.DynamicsModel(4, 2, hidden=(16, 16), dropout=0.2, sincos_pairs=((2, 3),))
+    model = DynamicsModel(4, 2, hidden=(16, 16), dropout=0.2, sincos_pairs=((2, 3),))
     X = torch.randn(64, 4)
     U = torch.rand(64, 2) * 2 - 1
     model.set_normalisation(X, U, X + DT * torch.randn(64, 4))
-    d_t, c_t = model_callables(model, n_z=20, generator=torch.Generator().manual_seed(0), fast=False)
-    d_n, c_n = model_callables(model, n_z=20, fast=True)
+    d_t, c_t = model.filter_callables(n_z=20, generator=torch.Generator().manual_seed(0), fast=False)
+    d_n, c_n = model.filter_callables(n_z=20, fast=True)
     x, u = np.array([0.3, -0.2, 0.6, 0.8]), np.array([0.5, -0.4])
     (F_t, G_t), (F_n, G_n) = d_t(x), d_n(x)
     np.testing.assert_allclose(F_n, F_t.numpy(), atol=1e-5)
@@ -299,6 +298,12 @@ def test_model_callables_with_learned_model():
     f = CBFFilter(barriers(WALL, {"p": 2}), _robot(4, 2, {"p": (2, lambda X: X[..., 0:2])}), d_n, c_n)
     u_safe, info = f.certify(x, np.array([1.0, 0.0]), 0)
     assert info["sigma"][0] > 0 and np.all(np.abs(u_safe) <= 1.0)
+    # from_model: the same filter, with cfg.n_z masks from the same seed
+    g = CBFFilter.from_model(f.barriers, f.robot, model, CBFConfig(n_z=7), seed=3)
+    h = CBFFilter(f.barriers, f.robot, *model.filter_callables(n_z=7, seed=3), CBFConfig(n_z=7))
+    assert g.covariance.__self__.n_z == 7
+    np.testing.assert_array_equal(g.certify(x, np.array([1.0, 0.0]), 0)[1]["sigma"],
+                                  h.certify(x, np.array([1.0, 0.0]), 0)[1]["sigma"])
 
 
 def test_no_barriers_passes_the_box_clipped_control():

@@ -19,7 +19,7 @@ from torch import nn
 
 import stlctl
 from stlctl.atomic import atomic_save_torch
-from stlctl.learn.model import DynamicsModel
+from stlctl.learn.dynamics import DynamicsModel
 from stlctl.learn.policy import LSTMPolicy
 
 FORMAT = 1

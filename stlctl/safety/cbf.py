@@ -38,6 +38,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable, Sequence
+from typing import Protocol
 
 import numpy as np
 import torch
@@ -53,6 +54,18 @@ Covariance = Callable[[np.ndarray, np.ndarray], object]  # (x (n,), u (m,)) -> S
 EIG_REL = 1e-12
 TIMES = ("dynamics_ms", "jacobian_ms", "covariance_ms", "assemble_ms", "solve_ms", "polish_ms")
 MODIFIED_TOL = 1e-6   # |u_safe - u_nom| above this (relative to the box) counts as a modification
+
+
+class FilterModel(Protocol):
+    """What the filter needs of a learned model: its next-state prediction as two callables.
+
+    ``stlctl.learn``'s ``DynamicsModel`` provides it; the filter never looks inside a model.
+    ``seed`` starts the covariance's random stream (dropout masks); the covariance callable (or
+    the object of a bound method) may have ``reseed(seed)`` to restart it (see :meth:`CBFFilter.reseed`).
+    """
+
+    def filter_callables(self, n_z: int = 20, seed: int = 0, fast: bool = True,
+                         generator: torch.Generator | None = None) -> tuple[Dynamics, Covariance]: ...
 
 
 def _np(a: object) -> np.ndarray:
@@ -110,6 +123,14 @@ class CBFFilter:
         self.qp = make_qp(cfg.backend, self.w, cfg.slack_penalty, dims,
                           cfg.clarabel_settings())
 
+    @classmethod
+    def from_model(cls, barriers: Sequence, robot, model: FilterModel, cfg: CBFConfig | None = None,
+                   seed: int = 0) -> CBFFilter:
+        """The filter on a learned model: ``cfg.n_z`` dropout samples for the covariance."""
+        cfg = cfg or CBFConfig()
+        dynamics, covariance = model.filter_callables(n_z=cfg.n_z, seed=seed)
+        return cls(barriers, robot, dynamics, covariance, cfg)
+
     def reseed(self, seed: int) -> None:
         """Restart the covariance's random stream (dropout masks) at ``seed``.
 
@@ -117,7 +138,8 @@ class CBFFilter:
         corrections depend on the runs before it in the same process; reseeding per run makes a run a
         function of its own seed (evaluation in worker processes then gives the same numbers for any
         worker count). The hook is ``reseed`` on the covariance callable, or on the object of a bound
-        method such as ``NumpyModel.covariance``; a covariance without one is taken to be deterministic.
+        method (the learned model's numpy snapshot has one); a covariance without one is taken to be
+        deterministic.
         """
         cov = self.covariance
         hook = getattr(cov, "reseed", None) or getattr(getattr(cov, "__self__", None), "reseed", None)
@@ -269,33 +291,7 @@ class CBFFilter:
                         "total_ms": (time.perf_counter() - t_start) * 1e3}
 
 
-def model_callables(model, n_z: int = 20, generator: torch.Generator | None = None, fast: bool = True,
-                    seed: int = 0) -> tuple[Dynamics, Covariance]:
-    """``(dynamics, covariance)`` for :class:`CBFFilter` from a ``stlctl.learn.model.DynamicsModel``.
-
-    ``dynamics(x)`` is the deterministic affine form ``model.fg(x)``; ``covariance(x, u)`` the
-    moment-matched covariance of ``x'`` over ``n_z`` dropout masks (as ``model.moments``: unbiased,
-    sin/cos pairs projected).
-
-    ``fast`` (default): a numpy snapshot of the model (:class:`~stlctl.safety.fastmodel.NumpyModel`,
-    checked against ``model.fg`` when built; masks from ``numpy`` seeded by ``seed``), about 3x
-    cheaper than torch at these sizes. Take a new snapshot after the model is retrained.
-    Otherwise torch (``generator`` draws the masks), without autograd, in the model's dtype.
-    """
-    if fast:
-        from stlctl.safety.fastmodel import NumpyModel
-
-        snap = NumpyModel(model, n_z=n_z, seed=seed)
-        return snap.dynamics, snap.covariance
-    dtype = next(model.parameters()).dtype
-
-    def dynamics(x: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
-        with torch.inference_mode():
-            return model.fg(torch.as_tensor(x, dtype=dtype))
-
-    def covariance(x: np.ndarray, u: np.ndarray) -> torch.Tensor:
-        with torch.inference_mode():
-            xt, ut = torch.as_tensor(x, dtype=dtype)[None], torch.as_tensor(u, dtype=dtype)[None]
-            return model.moments(xt, ut, n_samples=n_z, generator=generator)[1][0]
-
-    return dynamics, covariance
+def model_callables(model: FilterModel, n_z: int = 20, generator: torch.Generator | None = None,
+                    fast: bool = True, seed: int = 0) -> tuple[Dynamics, Covariance]:
+    """``model.filter_callables(...)``: kept while callers move to :meth:`CBFFilter.from_model`."""
+    return model.filter_callables(n_z=n_z, seed=seed, fast=fast, generator=generator)

@@ -2,7 +2,7 @@
 
 At the filter's sizes (one state, 2 x 128 hidden units, N_z = 20 samples) a torch call costs its
 per-operator dispatch, not its arithmetic: ``model.fg`` + ``model.moments`` take ~0.45 ms, the
-same arithmetic in numpy ~0.1 ms. The snapshot reproduces :class:`stlctl.learn.model.DynamicsModel`
+same arithmetic in numpy ~0.1 ms. The snapshot reproduces :class:`stlctl.learn.dynamics.DynamicsModel`
 exactly (checked against ``model.fg`` at construction)::
 
     x~ = (x - mu_x) / s_x,   h_l = relu(W_l h_{l-1} + b_l) * mask_l,   F~ = W_o h + b_o   (G~ likewise)
