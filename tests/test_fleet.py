@@ -12,14 +12,15 @@ import struct
 import time
 import zlib
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 import torch
+from reference.fleet import run_reference
 
 from stlctl.robots.descriptor import ROBOTS_DIR, load_robot
 from stlctl.robots.fleet import BODY_RADIUS, Fleet
-from stlctl.robots.fleet_reference import run_reference
 from stlctl.robots.ground_scene import scene_regions
 from stlctl.robots.point_mass import PointMass
 from stlctl.robots.system import signal_maps
@@ -172,7 +173,7 @@ def test_spec_parses_and_its_regions_match_the_scene(spec, robot, horizon):
 
 def test_heading_maps_are_differentiable():
     maps = signal_maps()
-    dim, fn = maps["fleet_heading"].make({"n_robots": 3}, robot=2)
+    dim, fn = maps["fleet_heading"].make(SimpleNamespace(params={"n_robots": 3}), robot=2)
     th = torch.tensor([0.3, -2.0, 3.0], dtype=torch.float64)
     x = torch.zeros(3, 12, dtype=torch.float64)
     x[:, 6], x[:, 7] = torch.sin(th), torch.cos(th)
@@ -181,10 +182,10 @@ def test_heading_maps_are_differentiable():
     assert dim == 1 and out.shape == (3, 1) and torch.allclose(out[:, 0], th)
     out.sum().backward()
     assert torch.allclose(x.grad[:, 6], torch.cos(th)) and torch.allclose(x.grad[:, 7], -torch.sin(th))
-    dim, fn = maps["fleet_direction"].make({}, robot=1)
+    dim, fn = maps["fleet_direction"].make(SimpleNamespace(params={}), robot=1)
     assert dim == 2 and torch.equal(fn(torch.tensor([[0.0, 0.0, 0.6, 0.8]])), torch.tensor([[0.8, 0.6]]))
     with pytest.raises(ValueError, match="does not exist"):
-        maps["fleet_heading"].make({"n_robots": 3}, robot=4)
+        maps["fleet_heading"].make(SimpleNamespace(params={"n_robots": 3}), robot=4)
 
 
 def _png_size_and_pixels(path: Path) -> tuple[int, int, np.ndarray]:

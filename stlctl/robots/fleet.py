@@ -259,8 +259,8 @@ def _robot_index(params: dict[str, Any], robot: Any) -> int:
 
 
 @register_signal_map("fleet_heading", doc="heading theta = atan2(sin, cos) of robot `robot` (1-based), rad")
-def heading_map(params: dict[str, Any], robot: int = 1) -> tuple[int, SignalFn]:
-    k = _robot_index(params, robot)
+def heading_map(ctx: Any, robot: int = 1) -> tuple[int, SignalFn]:
+    k = _robot_index(ctx.params, robot)
 
     def fn(states: torch.Tensor) -> torch.Tensor:
         return torch.atan2(states[..., 4 * k + 2], states[..., 4 * k + 3]).unsqueeze(-1)
@@ -269,8 +269,8 @@ def heading_map(params: dict[str, Any], robot: int = 1) -> tuple[int, SignalFn]:
 
 
 @register_signal_map("fleet_direction", doc="unit heading vector [cos, sin] of robot `robot` (1-based)")
-def direction_map(params: dict[str, Any], robot: int = 1) -> tuple[int, SignalFn]:
-    k = _robot_index(params, robot)
+def direction_map(ctx: Any, robot: int = 1) -> tuple[int, SignalFn]:
+    k = _robot_index(ctx.params, robot)
     index = torch.tensor([4 * k + 3, 4 * k + 2])
 
     def fn(states: torch.Tensor) -> torch.Tensor:

@@ -7,7 +7,7 @@ descriptors (``robots/*.yaml``) refer to with ``system: NAME``.
 
 Signal maps are the other half of the contract: differentiable torch functions from a batch of
 states ``(..., n)`` to a signal ``(..., d)`` (for example Baxter's forward kinematics). They are
-registered by name so a descriptor can say ``p: {map: baxter_tool_position}``. They must be pure
+registered by name so a descriptor can say ``h: {map: fleet_heading, robot: 1}``. They must be pure
 torch so gradients flow from STL robustness back to the policy.
 """
 
@@ -77,7 +77,7 @@ class SignalMap:
     """A registered output map ``states (..., n) -> signal (..., dim)``; ``dim`` may depend on params."""
 
     name: str
-    make: Callable[..., tuple[int, SignalFn]]  # make(robot_params, **map_args) -> (dim, fn)
+    make: Callable[..., tuple[int, SignalFn]]  # make(ctx: signals.MapContext, **map_args) -> (dim, fn)
     doc: str
 
 

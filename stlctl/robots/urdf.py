@@ -1,0 +1,239 @@
+"""URDF kinematics in torch: parse a URDF's joint tree and compute link frames, batched.
+
+The chain is read from the same file PyBullet simulates, so the signals a spec mentions and the
+simulated arm cannot drift apart. Every joint contributes its fixed origin ``[R(rpy) | xyz]``
+(URDF fixed-axis roll-pitch-yaw, ``R = Rz(yaw) Ry(pitch) Rx(roll)``) followed by its motion about
+the unit ``axis`` in the child frame: a rotation by ``q`` (revolute, continuous; Rodrigues'
+formula) or a translation by ``q`` (prismatic); fixed joints only have the origin. A link's frame
+in the world is ``T_base * prod(T_origin_i * T_motion_i(q_i))`` over the joints from the root.
+
+:class:`Kinematics` evaluates these products on joint-angle batches ``(..., n)`` (or states
+``(..., 2n)``, angles first) with pure torch, so gradients flow from STL robustness back to a
+policy; float32 and float64 both work. Joints that are movable but not controlled (Panda's
+fingers) enter with the constant value they are held at.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import torch
+
+MOVABLE = ("revolute", "continuous", "prismatic")
+SUPPORTED = (*MOVABLE, "fixed")
+
+
+class UrdfError(ValueError):
+    """The URDF cannot be read or modelled; the caller adds the descriptor file and key."""
+
+
+def rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """URDF fixed-axis roll-pitch-yaw: ``Rz(yaw) @ Ry(pitch) @ Rx(roll)``."""
+    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
+                              math.cos(yaw), math.sin(yaw))
+    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    return rz @ ry @ rx
+
+
+@dataclass(frozen=True)
+class Joint:
+    name: str
+    kind: str
+    parent: str
+    child: str
+    rot: np.ndarray      # origin rotation (3, 3): x_parent = rot @ x_child + xyz
+    xyz: np.ndarray      # origin translation (3,)
+    axis: np.ndarray     # unit axis in the child frame (3,)
+    lower: float         # limits (-inf/inf for continuous or unlimited)
+    upper: float
+    effort: float
+    damping: float
+
+    @property
+    def movable(self) -> bool:
+        return self.kind in MOVABLE
+
+
+@dataclass(frozen=True)
+class UrdfModel:
+    path: Path
+    root: str
+    links: tuple[str, ...]
+    joints: tuple[Joint, ...]
+
+    def joint(self, name: str) -> Joint:
+        for j in self.joints:
+            if j.name == name:
+                return j
+        raise KeyError(name)
+
+    def movable_joints(self) -> tuple[str, ...]:
+        return tuple(j.name for j in self.joints if j.movable)
+
+    def chain_to(self, link: str) -> list[Joint]:
+        """Joints from the root to ``link``, root first."""
+        by_child = {j.child: j for j in self.joints}
+        path: list[Joint] = []
+        while link != self.root:
+            joint = by_child[link]
+            path.append(joint)
+            link = joint.parent
+        return path[::-1]
+
+
+def _floats(text: str | None, default: str, n: int, where: str) -> np.ndarray:
+    try:
+        vals = np.array([float(v) for v in (text if text is not None else default).split()])
+    except ValueError:
+        raise UrdfError(f"{where}: expected {n} numbers, got {text!r}") from None
+    if vals.shape != (n,):
+        raise UrdfError(f"{where}: expected {n} numbers, got {text!r}")
+    return vals
+
+
+def _joint(el: ET.Element) -> Joint:
+    name, kind = el.get("name", "?"), el.get("type", "?")
+    if kind not in SUPPORTED:
+        raise UrdfError(f"joint {name!r}: type {kind!r} is not supported (only {', '.join(SUPPORTED)})")
+    parent, child, origin = el.find("parent"), el.find("child"), el.find("origin")
+    if parent is None or child is None:
+        raise UrdfError(f"joint {name!r}: needs <parent link=...> and <child link=...>")
+    xyz = _floats(origin.get("xyz") if origin is not None else None, "0 0 0", 3, f"joint {name!r} xyz")
+    rpy = _floats(origin.get("rpy") if origin is not None else None, "0 0 0", 3, f"joint {name!r} rpy")
+    ax_el = el.find("axis")
+    axis = _floats(ax_el.get("xyz") if ax_el is not None else None, "1 0 0", 3, f"joint {name!r} axis")
+    norm = float(np.linalg.norm(axis))
+    if kind in MOVABLE and norm < 1e-12:
+        raise UrdfError(f"joint {name!r}: zero axis")
+    lim, dyn = el.find("limit"), el.find("dynamics")
+    limited = kind in ("revolute", "prismatic") and lim is not None
+    lower = float(lim.get("lower", 0.0)) if limited else -math.inf
+    upper = float(lim.get("upper", 0.0)) if limited else math.inf
+    return Joint(name, kind, parent.get("link", ""), child.get("link", ""), rpy_matrix(*rpy), xyz,
+                 axis / norm if norm > 0 else axis, lower, upper,
+                 float(lim.get("effort", math.inf)) if lim is not None else math.inf,
+                 float(dyn.get("damping", 0.0)) if dyn is not None else 0.0)
+
+
+@lru_cache(maxsize=16)
+def parse_urdf(path: Path) -> UrdfModel:
+    """Read the link tree of ``path``; raises :class:`UrdfError` for files that are not a tree."""
+    try:
+        root_el = ET.parse(path).getroot()
+    except (OSError, ET.ParseError) as exc:
+        raise UrdfError(f"cannot read URDF {path}: {exc}") from None
+    links = tuple(el.get("name", "") for el in root_el.findall("link"))
+    joints = tuple(_joint(el) for el in root_el.findall("joint"))
+    children = {j.child for j in joints}
+    roots = [name for name in links if name not in children]
+    if len(roots) != 1 or len(children) != len(joints):
+        raise UrdfError(f"{path}: the links do not form one tree (roots: {roots})")
+    return UrdfModel(Path(path), roots[0], links, joints)
+
+
+@dataclass(frozen=True)
+class _Step:
+    rot: np.ndarray      # fixed rotation before the motion
+    xyz: np.ndarray      # fixed translation before the motion
+    kind: str            # "revolute" (also continuous), "prismatic" or "none" (suffix)
+    axis: np.ndarray
+    index: int           # column of q, or -1 for a held joint
+    held: float
+
+
+class Kinematics:
+    """Link frames of a URDF as torch functions of the controlled joints' angles.
+
+    ``joints`` are the controlled joints in state order; other movable joints are held at
+    ``held[name]`` (default 0, clamped into the joint's limits). ``base_rot``/``base_xyz`` place the
+    URDF's root link in the world.
+    """
+
+    def __init__(self, model: UrdfModel, joints: Sequence[str], held: Mapping[str, float] | None = None,
+                 base_xyz: Sequence[float] = (0.0, 0.0, 0.0),
+                 base_rpy: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
+        self.model, self.joints = model, tuple(joints)
+        self.held = {name: float(v) for name, v in (held or {}).items()}
+        self.base = (rpy_matrix(*base_rpy), np.asarray(base_xyz, dtype=np.float64))
+        self._steps: dict[str, tuple[_Step, ...]] = {}
+
+    @property
+    def n(self) -> int:
+        return len(self.joints)
+
+    def held_value(self, joint: Joint) -> float:
+        v = self.held.get(joint.name, 0.0)
+        return float(min(max(v, joint.lower), joint.upper))
+
+    def steps(self, link: str) -> tuple[_Step, ...]:
+        """The chain to ``link`` with fixed joints folded into the next origin (cached)."""
+        if link in self._steps:
+            return self._steps[link]
+        if link not in self.model.links:
+            raise KeyError(link)
+        rot, xyz = self.base
+        out: list[_Step] = []
+        for j in self.model.chain_to(link):
+            xyz, rot = xyz + rot @ j.xyz, rot @ j.rot
+            if not j.movable:
+                continue
+            kind = "prismatic" if j.kind == "prismatic" else "revolute"
+            index = self.joints.index(j.name) if j.name in self.joints else -1
+            out.append(_Step(rot, xyz, kind, j.axis, index, self.held_value(j)))
+            rot, xyz = np.eye(3), np.zeros(3)
+        out.append(_Step(rot, xyz, "none", np.zeros(3), -1, 0.0))
+        self._steps[link] = tuple(out)
+        return self._steps[link]
+
+    def link_pose(self, x: torch.Tensor, link: str) -> tuple[torch.Tensor, torch.Tensor]:
+        """World position ``(..., 3)`` and rotation ``(..., 3, 3)`` (columns = link axes) of ``link``.
+
+        ``x`` holds joint angles ``(..., n)`` or states ``(..., 2n)`` (angles first).
+        """
+        if x.shape[-1] not in (self.n, 2 * self.n):
+            raise ValueError(f"expected (..., {self.n}) joint values or (..., {2 * self.n}) states, "
+                             f"got {tuple(x.shape)}")
+        kw = {"dtype": x.dtype, "device": x.device}
+        shape = x.shape[:-1]
+        rot = torch.eye(3, **kw).expand(*shape, 3, 3)
+        pos = torch.zeros(3, **kw).expand(*shape, 3)
+        for st in self.steps(link):
+            pos = pos + rot @ torch.as_tensor(st.xyz, **kw)
+            rot = rot @ torch.as_tensor(st.rot, **kw)
+            if st.kind == "none":
+                continue
+            q = x[..., st.index] if st.index >= 0 else torch.full(shape, st.held, **kw)
+            axis = torch.as_tensor(st.axis, **kw)
+            if st.kind == "prismatic":
+                pos = pos + (rot @ axis) * q[..., None]
+            else:
+                rot = rot @ _axis_rotation(axis, q)
+        return pos, rot
+
+
+def _axis_rotation(axis: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
+    """Rodrigues: ``cos q I + sin q [a]x + (1 - cos q) a a^T``, shape ``(..., 3, 3)``."""
+    ax, ay, az = axis.unbind()
+    zero = torch.zeros((), dtype=axis.dtype, device=axis.device)
+    skew = torch.stack((torch.stack((zero, -az, ay)), torch.stack((az, zero, -ax)),
+                        torch.stack((-ay, ax, zero))))
+    c, s = torch.cos(q)[..., None, None], torch.sin(q)[..., None, None]
+    eye = torch.eye(3, dtype=axis.dtype, device=axis.device)
+    return c * eye + s * skew + (1.0 - c) * torch.outer(axis, axis)
+
+
+def tilt_from_down(v: torch.Tensor) -> torch.Tensor:
+    """Angle (rad) of unit vectors ``v (..., 3)`` from ``(0, 0, -1)``, shape ``(..., 1)``.
+
+    ``atan2(|v x d|, v . d)`` with ``|v x d| = hypot(v_x, v_y)`` and ``v . d = -v_z`` has finite
+    gradients everywhere (``acos`` has infinite slope at 0 and pi) except exactly at ``v = d``.
+    """
+    return torch.atan2(torch.linalg.vector_norm(v[..., :2], dim=-1), -v[..., 2]).unsqueeze(-1)
