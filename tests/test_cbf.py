@@ -14,7 +14,7 @@ import pytest
 import torch
 
 from stlctl.robots.descriptor import RobotSpec, SignalDef, load_robot
-from stlctl.safety import CBFConfig, CBFFilter
+from stlctl.safety import BarrierRows, CBFConfig, CBFFilter
 from stlctl.safety.linearize import SignalLinearizer
 from stlctl.spec import parse_spec
 
@@ -245,6 +245,24 @@ def test_rows_are_the_barriers_of_the_spec():
         u1, info = f.certify(x, u_nom, 3)
         np.testing.assert_allclose(info["b_x"], want, atol=1e-12)
         np.testing.assert_allclose(u1, ref.certify(x, u_nom, 3)[0], atol=1e-5)
+
+
+def test_emergency_stop_is_any_required_row_at_or_below_zero():
+    """BarrierRows.stops (the runs' emergency stop) against the spec's own Barrier.value."""
+    bars = barriers(NL_SPEC, {"p": 2, "q": 1})
+    rows = BarrierRows(bars, NL)
+    rng = np.random.default_rng(7)
+    seen = set()
+    for _ in range(200):
+        x, t = rng.uniform([-0.5, -0.5, -1.0, -1.0], [1.6, 1.3, 1.0, 1.0]), int(rng.integers(0, 35))
+        sig = {name: d.fn(torch.as_tensor(x)[None]) for name, d in NL.signals.items()}
+        want = any(b.a <= t <= b.b and float(b.value(sig)[0]) <= 0.0 for b in bars)
+        assert rows.stops(x, t) == want
+        assert rows.violated(x, t).tolist() == [b.a <= t <= b.b and float(b.value(sig)[0]) <= 0.0 for b in bars]
+        seen.add(want)
+    assert seen == {True, False}
+    assert not rows.stops(np.full(4, 9.0), 31)                       # after every window: never a stop
+    assert not BarrierRows((), NL).stops(np.zeros(4), 0)
 
 
 def test_cvxpy_problem_is_dpp_and_built_once():

@@ -43,6 +43,7 @@ from typing import Protocol
 import numpy as np
 import torch
 
+from stlctl.safety.barriers import BarrierRows, as_numpy
 from stlctl.safety.config import CBFConfig
 from stlctl.safety.linearize import SignalLinearizer
 from stlctl.safety.polish import polish
@@ -68,12 +69,6 @@ class FilterModel(Protocol):
                          generator: torch.Generator | None = None) -> tuple[Dynamics, Covariance]: ...
 
 
-def _np(a: object) -> np.ndarray:
-    if isinstance(a, torch.Tensor):
-        a = a.detach().cpu().numpy()
-    return np.asarray(a, dtype=np.float64)
-
-
 class CBFFilter:
     """``certify(x, u_nom, t) -> (u_safe, info)`` for a fixed set of barriers, robot and model."""
 
@@ -85,26 +80,18 @@ class CBFFilter:
         self.n, self.m = int(robot.n_state), int(robot.n_control)
         self.u_low, self.u_high = np.asarray(robot.u_low, float), np.asarray(robot.u_high, float)
         self.u_scale = float(max(1.0, np.max(self.u_high - self.u_low)))
-        self.a_win = np.array([bar.a for bar in self.barriers], dtype=np.int64)
-        self.b_win = np.array([bar.b for bar in self.barriers], dtype=np.int64)
-        self.R = len(self.barriers)
+        self.rows = rows = BarrierRows(barriers, robot)
+        self.R, self.a_win, self.b_win, self.kind = rows.R, rows.a_win, rows.b_win, rows.kind
         # lambda per row: cfg.lam everywhere unless a calibration sets it (set_row_lambdas).
         self.lam_rows = np.full(self.R, float(cfg.lam))
-        self.n_calls = self.n_infeasible = self.n_modified = 0
+        self.n_infeasible = 0
         if not self.R:
             self.lin = self.qp = None
             return
-        # Every barrier embedded in the stacked signal vector s (K): b_j(s) = s'Q_j s + q_j's + c_j.
-        vars_ = list(dict.fromkeys(v for bar in self.barriers for v in bar.variables))
-        self.lin = SignalLinearizer(robot, vars_, cfg.jacobian, cfg.fd_step)
-        K = len(vars_)
-        self.Q, self.q, self.c = np.zeros((self.R, K, K)), np.zeros((self.R, K)), np.zeros(self.R)
-        self.kind = tuple(bar.kind for bar in self.barriers)
+        self.lin = SignalLinearizer(robot, rows.vars, cfg.jacobian, cfg.fd_step)
+        self.Q, self.q, self.c = rows.Q, rows.q, rows.c
         Lt_rows, dims = [], []
         for j, bar in enumerate(self.barriers):
-            idx = [vars_.index(v) for v in bar.variables]
-            self.Q[j][np.ix_(idx, idx)] = bar.Q
-            self.q[j, idx], self.c[j] = bar.q, bar.c
             if bar.kind == "concave quadratic":
                 # -Q = L L' (rank-revealing): ||L's||^2 = -s'Qs. Only the nonzero directions are kept.
                 w, V = np.linalg.eigh(-self.Q[j])
@@ -116,7 +103,7 @@ class CBFFilter:
             else:
                 raise ValueError(f"barrier {j} ({bar.label or bar.kind}): unknown kind {bar.kind!r}")
         self.is_soc = np.array([k > 0 for k in dims])
-        self.Lt = np.vstack(Lt_rows) if Lt_rows else np.zeros((0, K))      # (Ksoc, K)
+        self.Lt = np.vstack(Lt_rows) if Lt_rows else np.zeros((0, len(rows.vars)))   # (Ksoc, K)
         soc_rows = np.flatnonzero(self.is_soc)
         self.soc_of_row = np.repeat(soc_rows, [dims[j] for j in soc_rows])   # SOC row of each line of Lt
         self.w = np.asarray(cfg.weight_vector(self.m), dtype=np.float64)
@@ -158,11 +145,6 @@ class CBFFilter:
         """Rows that constrain ``x_{t+1}``: ``a_j <= t + 1 <= b_j``."""
         return (self.a_win <= t + 1) & (t + 1 <= self.b_win)
 
-    def _b(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """All rows at one signal vector: ``b (R,)`` and ``Q s (R, K)``."""
-        Qs = self.Q @ s
-        return Qs @ s + self.q @ s + self.c, Qs
-
     def _holds(self, du: np.ndarray, a: np.ndarray, g: np.ndarray, P: np.ndarray, r: np.ndarray) -> bool:
         """Every row met at ``du`` without slack: ``a du + g >= ||P du + r||^2`` (0 for linear rows)."""
         lhs = a @ du + g
@@ -181,25 +163,22 @@ class CBFFilter:
         state, exactly as :meth:`certify` forms them at ``u_nom = u`` (for calibrating the margins)."""
         if self.covariance is None:
             raise ValueError("predicted spreads need the model's covariance")
-        x, u = _np(x), _np(u)
+        x, u = as_numpy(x), as_numpy(u)
         F, G = self.dynamics(x)
-        x_hat = _np(F).reshape(self.n) + _np(G).reshape(self.n, self.m) @ u
+        x_hat = as_numpy(F).reshape(self.n) + as_numpy(G).reshape(self.n, self.m) @ u
         _, s_hat, J = self.lin(x, x_hat)
-        b_hat, Qs = self._b(s_hat)
-        Sigma = _np(self.covariance(x, u)).reshape(self.n, self.n)
+        b_hat, Qs = self.rows.at(s_hat)
+        Sigma = as_numpy(self.covariance(x, u)).reshape(self.n, self.n)
         return b_hat, self._sigma(2.0 * Qs + self.q, J, Sigma)
 
     def violated(self, x: np.ndarray, t: int) -> np.ndarray:
-        """Rows required at step ``t`` (``a_j <= t <= b_j``) with ``b_j(x_t) <= 0``: the emergency stop."""
-        if not self.R:
-            return np.zeros(0, dtype=bool)
-        return (self.a_win <= t) & (t <= self.b_win) & (self.barrier_values(x) <= 0.0)
+        """Rows required at step ``t`` with ``b_j(x_t) <= 0``: the emergency stop's test
+        (:meth:`BarrierRows.violated <stlctl.safety.barriers.BarrierRows.violated>`)."""
+        return self.rows.violated(x, t)
 
     def barrier_values(self, x: np.ndarray) -> np.ndarray:
-        """``b_j`` on a real state ``(n,)`` (the emergency stop's test is ``b_j(x) <= 0``)."""
-        if not self.R:
-            return np.zeros(0)
-        return self._b(self.lin.values(_np(x)))[0]
+        """``b_j`` on a real state ``(n,)`` (:meth:`stlctl.safety.barriers.BarrierRows.values`)."""
+        return self.rows.values(x)
 
     # ------------------------------------------------------------------ the filter step
     def certify(self, x, u_nom, t: int) -> tuple[np.ndarray, dict]:
@@ -217,8 +196,7 @@ class CBFFilter:
         cfg, R = self.cfg, self.R
         # A nominal control outside the box is clipped first (a policy's tanh output never is; the
         # actuators would clip it anyway), so the linearisation point is a control that can be applied.
-        x, u_nom = _np(x), np.clip(_np(u_nom), self.u_low, self.u_high)
-        self.n_calls += 1
+        x, u_nom = as_numpy(x), np.clip(as_numpy(u_nom), self.u_low, self.u_high)
         act = (self.a_win <= t + 1) & (t + 1 <= self.b_win)
         if not act.any():
             nan = np.full(R, np.nan)
@@ -228,17 +206,17 @@ class CBFFilter:
                            "total_ms": (time.perf_counter() - t_start) * 1e3}
         t0 = time.perf_counter()
         F, G = self.dynamics(x)
-        F, G = _np(F).reshape(self.n), _np(G).reshape(self.n, self.m)
+        F, G = as_numpy(F).reshape(self.n), as_numpy(G).reshape(self.n, self.m)
         x_bar = F + G @ u_nom
         t1 = time.perf_counter()
         s_x, s_bar, J = self.lin(x, x_bar)
         t2 = time.perf_counter()
         Sigma = None
         if self.covariance is not None and (self.lam_rows > 0).any():
-            Sigma = _np(self.covariance(x, u_nom)).reshape(self.n, self.n)
+            Sigma = as_numpy(self.covariance(x, u_nom)).reshape(self.n, self.n)
         t3 = time.perf_counter()
-        b_x = self._b(s_x)[0]
-        b_bar, Qs_bar = self._b(s_bar)
+        b_x = self.rows.at(s_x)[0]
+        b_bar, Qs_bar = self.rows.at(s_bar)
         grad = 2.0 * Qs_bar + self.q                    # d b_j / d s at s̄   (R, K)
         sigma = self._sigma(grad, J, Sigma) if Sigma is not None else np.zeros(R)
         b_hist = np.where(self.a_win > t, np.maximum(b_x, 0.0), b_x)
@@ -274,13 +252,12 @@ class CBFFilter:
         if res.ok:
             u_safe = np.clip(u_nom + res.du, self.u_low, self.u_high)  # the clip removes ~1e-9 IPM overshoot
             slack = np.where(act, np.maximum(res.e, 0.0), 0.0)
-            margin = np.where(act, self._b(s_bar + A @ (u_safe - u_nom))[0] - rhs, np.nan)
+            margin = np.where(act, self.rows.at(s_bar + A @ (u_safe - u_nom))[0] - rhs, np.nan)
             infeasible = bool((slack > cfg.slack_tol).any())
         else:  # numerical failure: the paper's fallback (the nominal control), flagged as infeasible
             u_safe, slack, margin, infeasible = u_nom, np.zeros(R), np.full(R, np.nan), True
         modified = bool(np.abs(u_safe - u_nom).max() > MODIFIED_TOL * self.u_scale)
         self.n_infeasible += infeasible
-        self.n_modified += modified
         if infeasible:
             log.info("CBF step t=%d infeasible (%s): slack %s", t, res.status, np.round(slack, 6).tolist())
         return u_safe, {"t": t, "active": act, "b_x": b_x, "b_pred": b_bar, "sigma": sigma, "rhs": rhs,

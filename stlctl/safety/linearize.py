@@ -28,13 +28,12 @@ import torch
 Var = tuple[str, int]
 
 
-class SignalLinearizer:
-    """``h(x) = [signal_name(x)[component] for (signal_name, component) in vars_]``."""
+class SignalStack:
+    """``h(x) = [signal_name(x)[component] for (signal_name, component) in vars_]``: values only."""
 
-    def __init__(self, robot, vars_: Sequence[Var], method: str = "central", step: float = 1e-5) -> None:
+    def __init__(self, robot, vars_: Sequence[Var]) -> None:
         self.vars = tuple(vars_)
         self.n = int(robot.n_state)
-        self.method, self.step = method, float(step)
         missing = sorted({name for name, _ in self.vars} - set(robot.signals))
         if missing:
             raise ValueError(f"barriers use signal(s) {', '.join(missing)} that robot {robot.name!r} "
@@ -52,6 +51,29 @@ class SignalLinearizer:
         self._order = torch.tensor([p for _, _, pos in self._parts for p in pos], dtype=torch.long)
         self._inverse = torch.argsort(self._order)
         self._identity = bool((self._order == torch.arange(len(self.vars))).all())
+
+    @property
+    def k(self) -> int:
+        return len(self.vars)
+
+    def h(self, X: torch.Tensor) -> torch.Tensor:
+        """Stacked barrier signals for a state batch ``(..., n)`` -> ``(..., K)``; differentiable."""
+        cols = [fn(X).index_select(-1, comps) for fn, comps, _ in self._parts]
+        out = cols[0] if len(cols) == 1 else torch.cat(cols, dim=-1)
+        return out if self._identity else out.index_select(-1, self._inverse)
+
+    def values(self, x: np.ndarray) -> np.ndarray:
+        """``h(x)`` for one state ``(n,)`` -> ``(K,)``."""
+        with torch.no_grad():
+            return self.h(torch.from_numpy(np.asarray(x, dtype=np.float64))[None]).numpy()[0]
+
+
+class SignalLinearizer(SignalStack):
+    """:class:`SignalStack` with the Jacobian ``J = dh/dx`` (see the module docstring)."""
+
+    def __init__(self, robot, vars_: Sequence[Var], method: str = "central", step: float = 1e-5) -> None:
+        super().__init__(robot, vars_)
+        self.method, self.step = method, float(step)
         self.cols = self._dependent_columns()
         self._eye = np.eye(self.n)[self.cols]
         self._jacrev = torch.func.jacrev(self._h_single, has_aux=True)
@@ -76,24 +98,9 @@ class SignalLinearizer:
                 dep.append(not torch.equal(self.h(torch.from_numpy(X2)), base))
         return np.flatnonzero(dep)
 
-    @property
-    def k(self) -> int:
-        return len(self.vars)
-
-    def h(self, X: torch.Tensor) -> torch.Tensor:
-        """Stacked barrier signals for a state batch ``(..., n)`` -> ``(..., K)``; differentiable."""
-        cols = [fn(X).index_select(-1, comps) for fn, comps, _ in self._parts]
-        out = cols[0] if len(cols) == 1 else torch.cat(cols, dim=-1)
-        return out if self._identity else out.index_select(-1, self._inverse)
-
     def _h_single(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         y = self.h(x.unsqueeze(0)).squeeze(0)
         return y, y.detach()
-
-    def values(self, x: np.ndarray) -> np.ndarray:
-        """``h(x)`` for one state ``(n,)`` -> ``(K,)``."""
-        with torch.no_grad():
-            return self.h(torch.from_numpy(np.asarray(x, dtype=np.float64))[None]).numpy()[0]
 
     def __call__(self, x_now: np.ndarray, x_next: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(h(x_now) (K,), h(x_next) (K,), J (K, n) = dh/dx at x_next)``."""
