@@ -1,0 +1,127 @@
+"""Systems from outside stlctl: a descriptor's ``system:`` resolved to a class, built-in or the user's.
+
+``system: NAME`` in a robot descriptor is resolved in this order (:func:`system_class`):
+
+1. a built-in registered system (``point_mass``, ``fleet``, ``urdf``, ...);
+2. an entry point ``NAME`` in the group ``stlctl.systems`` of an installed package
+   (``[project.entry-points."stlctl.systems"] cartpole = "mypkg.cartpole:CartPole"``);
+3. ``"package.module:ClassName"``: imported from ``sys.path`` with the descriptor's own directory
+   put first for the time of the import, so a ``cartpole.py`` next to ``cartpole.yaml`` is found.
+
+A user class need not subclass :class:`~stlctl.robots.system.System`. Its protocol
+(``docs/robots.md``, "Bring your own robot")::
+
+    class MySystem:
+        def __init__(self, robot): ...        # robot: the validated RobotSpec (dt, params, ...)
+        def reset(self, x0): ...              # put the system in state x0; return None or the state
+        def step(self, u): ...                # one control period; return the next state (n,)
+        def close(self): ...                  # optional
+        def render(self, path, regions, width, height): ...   # optional, writes a PNG
+        def sample_initial_state(self, rng): ...              # optional; default: init low/high
+        @classmethod
+        def check_descriptor(cls, robot): ... # optional; raise DescriptorError for bad params
+        @staticmethod
+        def signal_maps(params): ...          # optional: {name: fn(states) -> tensor | (dim, fn)}
+
+It is wrapped in :class:`~stlctl.robots.user_system.UserSystem`, which adds what stlctl needs
+(dt, clipping to the control box, output checks) and probes the class once when the descriptor
+loads. Every problem is a :class:`~stlctl.robots.descriptor.DescriptorError` on the key ``system``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.metadata
+import sys
+import traceback
+from pathlib import Path
+
+from stlctl.robots.system import System, register_system, systems
+
+GROUP = "stlctl.systems"
+
+
+def _err(path: Path | str, message: str) -> Exception:
+    from stlctl.robots.descriptor import DescriptorError  # here: descriptor imports this module
+
+    return DescriptorError(path, "system", message)
+
+
+def system_class(name: object, descriptor: Path | str) -> type[System]:
+    """The System class for ``system: name`` in the descriptor at ``descriptor`` (see module doc).
+
+    A user class is wrapped and registered under ``name``, so ``RobotSpec.make_system`` and forked
+    worker processes find it like a built-in one.
+    """
+    registry = systems()
+    if isinstance(name, str) and name in registry:
+        return registry[name]
+    if not isinstance(name, str) or not name.strip():
+        raise _err(descriptor, f"expected a system name or 'package.module:ClassName', got {name!r}")
+    eps = {ep.name: ep for ep in entry_points()}
+    if name in eps:
+        ep = eps[name]
+        try:
+            user_cls = ep.load()
+        except Exception as exc:  # noqa: BLE001 - any failure of the user's package is reported
+            raise _err(descriptor, f"entry point {name!r} ({ep.value}) of group {GROUP} cannot be loaded: "
+                       f"{_describe(exc)}") from None
+        label = f"{name} ({ep.value})"
+    elif ":" in name:
+        user_cls = import_class(name, Path(descriptor).resolve().parent, descriptor)
+        label = name
+    else:
+        known = sorted(set(registry) | set(eps))
+        raise _err(descriptor, f"unknown system {name!r} (registered: {', '.join(known)}; or "
+                   f"'package.module:ClassName' for your own class, see docs/robots.md)")
+    if not isinstance(user_cls, type):
+        raise _err(descriptor, f"{label} is a {type(user_cls).__name__}, not a class")
+    from stlctl.robots.user_system import wrap
+
+    return register_system(name)(wrap(user_cls, label))
+
+
+def entry_points() -> list[importlib.metadata.EntryPoint]:
+    """The installed ``stlctl.systems`` entry points (name -> ``module:Class``)."""
+    return list(importlib.metadata.entry_points(group=GROUP))
+
+
+def import_class(target: str, directory: Path, descriptor: Path | str) -> object:
+    """``"package.module:Attr.Path"`` imported with ``directory`` first on ``sys.path``."""
+    module_name, _, attr = target.partition(":")
+    module_name, attr = module_name.strip(), attr.strip()
+    if not module_name or not attr:
+        raise _err(descriptor, f"expected 'package.module:ClassName', got {target!r}")
+    added = str(directory) not in sys.path
+    if added:
+        sys.path.insert(0, str(directory))
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        if exc.name is not None and (module_name == exc.name or module_name.startswith(exc.name + ".")):
+            raise _err(descriptor, f"no module {module_name!r} in {directory} (the descriptor's directory) "
+                       "or on sys.path (PYTHONPATH)") from None
+        raise _err(descriptor, f"importing module {module_name!r} failed: {_describe(exc)}") from None
+    except Exception as exc:  # noqa: BLE001 - a SyntaxError or any error the user's module raises
+        raise _err(descriptor, f"importing module {module_name!r} failed: {_describe(exc)}") from None
+    finally:
+        if added:
+            sys.path.remove(str(directory))
+    obj: object = module
+    for part in attr.split("."):
+        if not hasattr(obj, part):
+            where = getattr(module, "__file__", module_name)
+            raise _err(descriptor, f"module {module_name!r} ({where}) has no attribute {attr!r}")
+        obj = getattr(obj, part)
+    return obj
+
+
+def _describe(exc: BaseException) -> str:
+    """``Type: message (file:line)`` of an exception from user code, the innermost frame."""
+    text = f"{type(exc).__name__}: {exc}"
+    if isinstance(exc, SyntaxError):  # its message already says file and line
+        return text
+    frames = traceback.extract_tb(exc.__traceback__)
+    if frames:
+        text += f" ({frames[-1].filename}:{frames[-1].lineno})"
+    return text

@@ -1,0 +1,193 @@
+"""The adapter between a user's system class and stlctl's :class:`~stlctl.robots.system.System`.
+
+:func:`wrap` turns a class following the small protocol of :mod:`stlctl.robots.plugins` into a
+``System`` subclass: controls are clipped to the descriptor's box before the user's ``step`` sees
+them, every returned state is checked (shape ``(n,)``, finite), ``reset`` may return ``None``, and
+``sample_initial_state`` falls back to the descriptor's uniform ``init``. When the descriptor loads,
+:meth:`UserSystem.check_descriptor` builds the system once, resets it to a sampled start and takes
+one step with the middle of the control box, so a wrong class fails at ``stlctl check`` with a
+message naming the file and ``system``, not in the middle of training.
+"""
+
+from __future__ import annotations
+
+import inspect
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+import torch
+
+from stlctl.errors import UserError
+from stlctl.robots.system import SignalFn, SignalMap, System, sample_init
+
+REQUIRED = ("reset", "step")
+
+
+class UserSystemError(UserError):
+    """A user's system returned a state stlctl cannot use (wrong shape, NaN) while running."""
+
+
+def wrap(user_cls: type, label: str) -> type[System]:
+    """A ``System`` subclass driving ``user_cls`` (``label`` names it in messages)."""
+    attrs: dict[str, Any] = {"user_cls": user_cls, "label": label,
+                             "descriptor_keys": tuple(getattr(user_cls, "descriptor_keys", ()))}
+    if hasattr(user_cls, "validate_extra"):  # the user's own top-level keys (see descriptor.py)
+        attrs["validate_extra"] = user_cls.validate_extra
+    return type(f"UserSystem[{user_cls.__name__}]", (UserSystem,), attrs)
+
+
+class UserSystem(System):
+    """Runs a user's class; see the module doc. Subclassed per user class by :func:`wrap`."""
+
+    user_cls: ClassVar[type]
+    label: ClassVar[str]
+
+    def __init__(self, robot: Any) -> None:
+        super().__init__(robot)
+        self.n = robot.n_state
+        self.inner = self.user_cls(robot)
+
+    def _state(self, value: Any, what: str) -> np.ndarray:
+        try:
+            x = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise UserSystemError(f"system {self.label}: {what} returned {type(value).__name__}, not an array of "
+                                  f"{self.n} numbers ({exc})") from None
+        if x.shape != (self.n,):
+            raise UserSystemError(f"system {self.label}: {what} returned shape {x.shape}, but the descriptor's "
+                                  f"state has {self.n} entries ({', '.join(self.robot.state_names)})")
+        if not np.all(np.isfinite(x)):
+            raise UserSystemError(f"system {self.label}: {what} returned a non-finite state {x.tolist()}")
+        return x
+
+    def reset(self, x0: np.ndarray) -> np.ndarray:
+        x0 = self._state(x0, "the initial state")
+        out = self.inner.reset(x0.copy())
+        return x0 if out is None else self._state(out, "reset")
+
+    def step(self, u: np.ndarray) -> np.ndarray:
+        return self._state(self.inner.step(self.clip(u)), "step")
+
+    def sample_initial_state(self, rng: np.random.Generator) -> np.ndarray:
+        sampler = getattr(self.inner, "sample_initial_state", None)
+        if sampler is None:
+            return sample_init(self.robot.init, rng)
+        return self._state(sampler(rng), "sample_initial_state")
+
+    def render(self, path: Path, regions: list[Any] | None = None, width: int = 960, height: int = 720) -> Path:
+        draw = getattr(self.inner, "render", None)
+        if draw is None:
+            raise NotImplementedError(f"system {self.label} cannot render (it has no render(path, regions, "
+                                      "width, height) method)")
+        out = draw(Path(path), regions or [], width, height)
+        return Path(path) if out is None else Path(out)
+
+    def close(self) -> None:
+        closer = getattr(self.inner, "close", None)
+        if closer is not None:
+            closer()
+
+    # ------------------------------------------------------------ checks at load
+    @classmethod
+    def check_descriptor(cls, robot: Any) -> None:
+        """Probe the class once (see the module doc); every failure is a DescriptorError on ``system``."""
+        from stlctl.robots.descriptor import DescriptorError
+
+        def fail(msg: str) -> DescriptorError:
+            return DescriptorError(robot.path, "system", f"{cls.label}: {msg}")
+
+        missing = [m for m in REQUIRED if not callable(getattr(cls.user_cls, m, None))]
+        if missing:
+            raise fail(f"missing method{'s' if len(missing) > 1 else ''} {', '.join(missing)} (a system needs "
+                       "reset(x0) and step(u); see docs/robots.md)")
+        if not hasattr(cls.user_cls, "sample_initial_state") and not {"low", "high"} <= set(robot.init):
+            raise DescriptorError(robot.path, "init", "needs low and high (or the system class must define "
+                                  "sample_initial_state(rng))")
+        user_check = getattr(cls.user_cls, "check_descriptor", None)
+        if user_check is not None:
+            user_check(robot)  # the user's own DescriptorErrors pass through unchanged
+        from stlctl.robots.plugins import _describe
+
+        system = None
+        try:
+            system = cls(robot)
+            x0 = system.sample_initial_state(np.random.default_rng(0))
+            system.reset(x0)
+            system.step((system.u_low + system.u_high) / 2)
+        except DescriptorError:
+            raise
+        except UserError as exc:
+            raise fail(str(exc).removeprefix(f"system {cls.label}: ")) from None
+        except Exception as exc:  # noqa: BLE001 - the user's code failed: say where, no traceback
+            stage = "construction" if system is None else "the first reset/step"
+            raise fail(f"{stage} failed: {_describe(exc)}") from None
+        finally:
+            if system is not None:
+                system.close()
+
+    @classmethod
+    def descriptor_signal_maps(cls, ctx: Any) -> dict[str, SignalMap]:
+        """The class's own torch signal maps (``{map: NAME}`` looks here first), each checked on a
+        state batch. ``ctx`` is the descriptor's MapContext (path, state_names, params)."""
+        from stlctl.robots.descriptor import DescriptorError
+        from stlctl.robots.plugins import _describe
+
+        def fail(msg: str) -> DescriptorError:
+            return DescriptorError(ctx.path, "system", f"{cls.label}: {msg}")
+
+        provider = getattr(cls.user_cls, "signal_maps", None)
+        if provider is None:
+            return {}
+        try:
+            if callable(provider):
+                takes = len(inspect.signature(provider).parameters)
+                provider = provider(dict(ctx.params)) if takes >= 1 else provider()
+        except Exception as exc:  # noqa: BLE001 - the user's code failed: say where, no traceback
+            raise fail(f"signal_maps() failed: {_describe(exc)}") from None
+        if not isinstance(provider, dict):
+            raise fail(f"signal_maps must give a dict name -> fn or (dim, fn), got {type(provider).__name__}")
+        out = {}
+        for name, entry in provider.items():
+            fn = entry[1] if isinstance(entry, tuple) and len(entry) == 2 else entry
+            if not callable(fn):
+                raise fail(f"signal map {name!r} is neither a callable nor (dim, callable)")
+            dim = _probe_map(fn, len(ctx.state_names), lambda msg, name=name: fail(f"signal map {name!r}: {msg}"))
+            if isinstance(entry, tuple) and entry[0] != dim:
+                raise fail(f"signal map {name!r} declares dim {entry[0]} but returns {dim} components")
+            out[name] = SignalMap(name, _maker(name, dim, _as_columns(fn)), f"{cls.label} signal map")
+        return out
+
+
+def _probe_map(fn: SignalFn, n: int, fail: Any) -> int:
+    """Dimension of a map's output, from a ``(2, 3, n)`` batch; it must keep the batch dimensions."""
+    try:
+        y = fn(torch.zeros(2, 3, n, dtype=torch.float64))
+    except Exception as exc:  # noqa: BLE001
+        from stlctl.robots.plugins import _describe
+
+        raise fail(f"failed on a (2, 3, {n}) batch of states: {_describe(exc)}") from None
+    if not isinstance(y, torch.Tensor):
+        raise fail(f"returned {type(y).__name__}, not a torch tensor (signal maps must be torch functions)")
+    if tuple(y.shape) == (2, 3):
+        return 1
+    if y.dim() != 3 or tuple(y.shape[:2]) != (2, 3):
+        raise fail(f"states of shape (2, 3, {n}) gave shape {tuple(y.shape)}; expected (2, 3, dim) or (2, 3)")
+    return int(y.shape[-1])
+
+
+def _as_columns(fn: SignalFn) -> SignalFn:
+    def cols(states: torch.Tensor) -> torch.Tensor:
+        y = fn(states)
+        return y.unsqueeze(-1) if y.shape == states.shape[:-1] else y
+
+    return cols
+
+
+def _maker(name: str, dim: int, fn: SignalFn) -> Any:
+    def make(ctx: Any, **args: Any) -> tuple[int, SignalFn]:
+        if args:
+            raise TypeError(f"map {name!r} of a user system takes no arguments, got {', '.join(sorted(args))}")
+        return dim, fn
+
+    return make
