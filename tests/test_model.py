@@ -7,8 +7,10 @@ import copy
 import pytest
 import torch
 
+from stlctl.errors import UserError
 from stlctl.learn import DynamicsModel, ModelConfig, ModelDivergedError, Transitions, renormalise_sincos, train_model
 from stlctl.learn.checkpoint import CheckpointError, load_model, save
+from stlctl.learn.model import TransitionsError
 from stlctl.robots.point_mass import transition_matrices
 
 torch.set_num_threads(1)
@@ -127,8 +129,24 @@ def test_non_finite_loss_raises_and_keeps_best_weights() -> None:
         assert torch.allclose(model(data.X, data.U), ref(data.X, data.U), atol=1e-4)
     bad = Transitions(data.X.clone(), data.U, data.Xn)
     bad.X[0, 0] = float("nan")
-    with pytest.raises(ValueError, match="NaN"):
+    with pytest.raises(TransitionsError, match="NaN"):
         train_model(model, bad, FAST)
+    assert issubclass(ModelDivergedError, UserError) and issubclass(TransitionsError, UserError)
+    with pytest.raises(TransitionsError, match="too few"):
+        train_model(model, Transitions(data.X[:3], data.U[:3], data.Xn[:3]), FAST)
+
+
+def test_seed_decides_the_split_when_no_generator_is_given() -> None:
+    data = double_integrator(200, 3)
+    cfg = ModelConfig(batch_size=64, max_epochs=2)
+
+    def fit(seed: int, global_seed: int) -> list[float]:
+        torch.manual_seed(0)
+        model = DynamicsModel(4, 2, hidden=(8,))
+        torch.manual_seed(global_seed)  # torch's global stream must not matter
+        return train_model(model, data, cfg, seed=seed)["val_curve"]
+
+    assert fit(1, 10) == fit(1, 11) != fit(2, 10)
 
 
 def test_warm_start_continues_from_previous_weights() -> None:
@@ -173,6 +191,7 @@ def test_save_load_round_trip(trained: DynamicsModel, tmp_path) -> None:
     loaded = load_model(save(trained, tmp_path / "model.pt", meta={"cycle": 1}))
     with torch.no_grad():
         assert torch.equal(loaded(x, u), trained(x, u))
+    assert issubclass(CheckpointError, UserError)
     with pytest.raises(CheckpointError, match="LSTMPolicy"):
         from stlctl.learn.checkpoint import load_policy
         load_policy(tmp_path / "model.pt")

@@ -19,13 +19,14 @@ from torch import nn
 
 import stlctl
 from stlctl.atomic import atomic_save_torch
+from stlctl.errors import UserError
 from stlctl.learn.dynamics import DynamicsModel
 from stlctl.learn.policy import LSTMPolicy
 
 FORMAT = 1
 
 
-class CheckpointError(ValueError):
+class CheckpointError(UserError, ValueError):
     """A checkpoint file is missing, unreadable, of another kind, or from an incompatible version."""
 
 

@@ -88,11 +88,11 @@ def pool_sampler(states: Any) -> X0Sampler:
 def improve_policy(policy: LSTMPolicy, model: RolloutModel, spec: Any, robot: Any, x0_sampler: X0Sampler,
                    cfg: ImproveConfig, progress: Callable[[int, float, dict[str, float]], None] | None = None,
                    *, generator: torch.Generator | None = None,
-                   rng: np.random.Generator | None = None) -> dict[str, Any]:
+                   rng: np.random.Generator | None = None, seed: int = 0) -> dict[str, Any]:
     """Alg. 2 on ``spec.formula``; the best policy (by validation) is loaded into ``policy``.
 
     ``robot`` needs ``signals_of(states (M, T+1, n)) -> {name: (M, T+1, d)}``. Randomness: masks
-    from ``generator`` and initial states from ``rng`` (both seeded from ``cfg.seed`` if not
+    from ``generator`` and initial states from ``rng`` (both seeded from ``seed`` if not
     given); same generators, same result. ``progress(iteration, objective, best)`` after every
     step, ``best`` = ``{"iteration", "robustness", "success"}`` of the kept policy.
 
@@ -107,8 +107,8 @@ def improve_policy(policy: LSTMPolicy, model: RolloutModel, spec: Any, robot: An
     clipping; NaN where a step was skipped), ``skipped_steps``, ``val_curve``
     (``[iteration, mean robustness, success]`` rows), ``seconds``, ``ms_per_iteration``.
     """
-    gen = generator if generator is not None else torch.Generator().manual_seed(cfg.seed)
-    rng = rng if rng is not None else np.random.default_rng(cfg.seed)
+    gen = generator if generator is not None else torch.Generator().manual_seed(seed)
+    rng = rng if rng is not None else np.random.default_rng(seed)
     ref = policy.x_mean  # initial states, masks and robustness constants follow the policy's device
     sound = compile_formula(spec.formula, "sound", nu=cfg.nu).to(ref.device)
     classical = compile_formula(spec.formula, "classical").to(ref.device)

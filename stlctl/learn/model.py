@@ -17,20 +17,29 @@ from typing import Any
 import torch
 from torch import Tensor
 
+from stlctl.errors import UserError
 from stlctl.learn.config import ModelConfig
 from stlctl.learn.dynamics import DynamicsModel, renormalise_sincos
 
-__all__ = ["DynamicsModel", "ModelDivergedError", "Transitions", "renormalise_sincos", "train_model"]
+__all__ = ["DynamicsModel", "ModelDivergedError", "Transitions", "TransitionsError", "renormalise_sincos",
+           "train_model"]
 
 
-class ModelDivergedError(RuntimeError):
-    """Model training produced a non-finite loss; the best weights seen so far are back in place."""
+class ModelDivergedError(UserError, RuntimeError):
+    """Model training produced a non-finite loss; the best weights seen so far are back in place.
+
+    A user error: the settings (learning rate) or the data (outliers) cause it, and the message
+    says which to change."""
 
     def __init__(self, epoch: int, best_val: float) -> None:
         self.epoch, self.best_val = epoch, best_val
         super().__init__(f"model training diverged (non-finite loss) in epoch {epoch}; the best weights so "
                          f"far (held-out loss {best_val:.4g}) were restored. Lower the learning rate "
                          f"or check the data for outliers.")
+
+
+class TransitionsError(UserError, ValueError):
+    """The data cannot train a model: non-finite values, or too few transitions for the split."""
 
 
 @dataclass
@@ -47,7 +56,8 @@ class Transitions:
 
 def train_model(model: DynamicsModel, data: Transitions, cfg: ModelConfig,
                 progress: Callable[[int, float, float], None] | None = None, *,
-                generator: torch.Generator | None = None, val_mask: Tensor | None = None) -> dict[str, Any]:
+                generator: torch.Generator | None = None, seed: int = 0,
+                val_mask: Tensor | None = None) -> dict[str, Any]:
     """Fit ``model`` to ``data``: MSE on standardised deltas ``d~``, Adam, dropout, early stopping.
 
     ``C = mean || d~ - (F~(x~; Z) + G~(x~; Z) u~) ||^2`` over mini-batches, a fresh mask ``Z`` per row
@@ -64,7 +74,9 @@ def train_model(model: DynamicsModel, data: Transitions, cfg: ModelConfig,
     fitted to, and early stopping on them fires after a few epochs (measured on Baxter: best epoch 3
     of 23 in cycle 2, with the new runs' one-step error still 2.5x that of the old data).
 
-    Raises :class:`ModelDivergedError` on a non-finite loss (best weights restored first).
+    Randomness (the split, the batches, the masks) comes from ``generator``, or a fresh one seeded
+    with ``seed``. Raises :class:`TransitionsError` on unusable data and :class:`ModelDivergedError`
+    on a non-finite loss (best weights restored first).
     """
     X, U, Xn = data.X, data.U, data.Xn
     N = len(data)
@@ -72,11 +84,11 @@ def train_model(model: DynamicsModel, data: Transitions, cfg: ModelConfig,
         raise ValueError(f"transitions must be X (N, {model.n}), U (N, {model.m}), Xn (N, {model.n}); got "
                          f"{tuple(X.shape)}, {tuple(U.shape)}, {tuple(Xn.shape)}")
     if not all(bool(torch.isfinite(t).all()) for t in (X, U, Xn)):
-        raise ValueError("transitions contain NaN or inf values")
+        raise TransitionsError("transitions contain NaN or inf values")
     n_val = max(cfg.min_val, round(cfg.val_fraction * N))
     if N - n_val < 1:
-        raise ValueError(f"{N} transitions are too few to hold out {n_val} for early stopping")
-    gen = generator if generator is not None else torch.Generator().manual_seed(cfg.seed)
+        raise TransitionsError(f"{N} transitions are too few to hold out {n_val} for early stopping")
+    gen = generator if generator is not None else torch.Generator().manual_seed(seed)
     t0 = time.perf_counter()
     perm = torch.randperm(N, generator=gen)
     tr, va = perm[n_val:], perm[:n_val]
