@@ -57,7 +57,7 @@ def _main(version: Annotated[bool, typer.Option("--version", help="Print the ver
     import torch
 
     # Small networks: one thread is as fast as two on a quiet 2-core machine and far faster
-    # on a busy one (measured, see DESIGN.md).
+    # on a busy one (measured: 25-45x faster when another process holds a core).
     torch.set_num_threads(1)
 
 

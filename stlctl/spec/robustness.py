@@ -1,7 +1,7 @@
 """STL robustness as a torch module: compile an AST once, evaluate batches of signals.
 
 ``compile_formula(f, semantics)`` walks the AST once into a tree of small modules; ``forward``
-then only calls them. Conventions (``shared/reference/stl-semantics.md`` §1.4, §5):
+then only calls them. Conventions (``rho(phi, t)`` reads only samples ``t .. t + hrz(phi)``):
 
 * **Signals** are ``{name: Tensor (B, T+1, d)}``; a ``dim == 1`` signal ``(B, T+1, 1)`` acts as a
   scalar. All signals a formula reads must share B and T+1; dtype and device follow them

@@ -9,7 +9,7 @@ tensor, and an inclusive prefix conjunction used by Until:
 * ``or_(r)``: ``OR(r_1..r_m) = -AND(-r)``; ``-inf`` entries are absent.
 * ``prefix_and(w, start)``: ``out[..., k - start] = AND(w_0..w_k)`` for ``k = start..K-1``.
 
-Semantics (see ``shared/reference/stl-semantics.md`` §2-§4):
+Semantics (classical Donzé–Maler, the sound Varnai–Dimarogonas form, stlcg's logsumexp):
 
 * ``classical``: exact ``min`` / ``max`` (``torch.amin/amax``, which split the gradient equally
   between tied entries). The Until prefix uses ``torch.cummin``, which gives a tie's gradient to

@@ -1,6 +1,6 @@
 # Fire fighting with three iRobot Create 2 (Liu, Nishioka, Belta, ICRA 2023, Sec. VI, phi_2).
 # Simulated by stlctl/robots/fleet.py (PyBullet, DIRECT mode) from stlctl/robots/assets/create2.urdf
-# (numbers: AutonomyLab/create_robot, BSD; facts in shared/data/create2.yaml). Robots 1 and 2 are the
+# (numbers: AutonomyLab/create_robot create_description 3.1.0, BSD). Robots 1 and 2 are the
 # ambulances, robot 3 the fire engine. Frame: the arena floor, x east, y north, metres.
 name: firefighting
 description: >-
@@ -18,7 +18,7 @@ substeps: 40
 
 state: [px1, py1, s1, c1, px2, py2, s2, c2, px3, py3, s3, c3]
 
-# The paper's box. v = 0.75 exceeds the real Create 2's 0.5 m/s wheel cap (shared/data/create2.yaml);
+# The paper's box. v = 0.75 exceeds the real Create 2's 0.5 m/s wheel cap (its Open Interface's +-500 mm/s);
 # the simulated motors follow it.
 controls:
   v1:     {low: 0.0, high: 0.75}
@@ -74,7 +74,7 @@ params:
 
 train:
   run_steps: 45
-  # The paper's fire-fighting column (Table of parameters in shared/reference/paper-notes.md).
+  # The paper's fire-fighting settings (N_0 = 50 initial runs, N_s = 20 per cycle, M = 200 rollouts, N_z = 20).
   cycles: 4
   n_init_runs: 50
   runs_per_cycle: 20

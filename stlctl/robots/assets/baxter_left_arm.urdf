@@ -6,7 +6,7 @@
   inertias, collision primitives, end-effector offsets) come from RethinkRobotics/baxter_common,
   commit 6c4b0f375fe4e356a3b12df26ef7c0d5e58df86e (package version 1.2.0):
   baxter_description/urdf/baxter_base/baxter_base.urdf.xacro and
-  rethink_ee_description/urdf/electric_gripper/*.xacro, via /work/shared/data/baxter_left_arm.yaml.
+  rethink_ee_description/urdf/electric_gripper/*.xacro.
   Copyright (c) 2013-2015, Rethink Robotics, BSD 3-clause licence: see LICENSE.rethink-baxter.
 
   Our own choices (not in the source):

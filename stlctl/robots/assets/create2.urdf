@@ -6,7 +6,7 @@
   length 0.0611632 at z 0.0308 in base_link; wheel axle z 0.015 in base_link; front caster
   sphere r 0.018 at x 0.13) come from AutonomyLab/create_robot (create_description 3.1.0,
   BSD 3-clause, Copyright (c) 2015, Jacob Perron (Autonomy Lab, Simon Fraser University));
-  see LICENSE.autonomylab-create and shared/data/create2.yaml. This file was written for stlctl.
+  see LICENSE.autonomylab-create. This file was written for stlctl.
 
   Deliberate differences from that model (all for a sound rigid-body simulation in PyBullet):
   * Total mass 3.5 kg (the macro's mass_kg; the source's link masses sum to ~2.05 kg):
