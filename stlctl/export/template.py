@@ -1,0 +1,168 @@
+# ruff: noqa: F821 - a template: the *Steps base classes are pasted in at @@STEPS@@ by the writer
+"""A stlctl controller exported by ``stlctl export``: the LSTM policy, the learned model and the CBF
+safety filter, in numpy + clarabel only (no torch, no pybullet, no stlctl).
+
+    import sys; sys.path.insert(0, "DIR")
+    from stlctl_controller import Controller
+    ctrl = Controller.load("DIR")
+    ctrl.reset()
+    u = ctrl.act(x)                  # policy, then the safety filter
+    u_raw = ctrl.act(x, filter=False)
+    ctrl.last_info                   # u_nom, u, t, and the filter's info (active rows, margins, ...)
+
+Files next to this one: controller.npz (weights and the filter's problem data), controller.json
+(sizes, names, settings, provenance), _qp.py and _polish.py (the filter's convex program, copied
+verbatim from stlctl). The step methods below are stlctl's own numpy code, copied by the exporter
+(FastPolicy, NumpyModel, CBFFilter.certify); they give the same controls as the package.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import logging
+import sys
+import time  # noqa: F401 - used by the pasted step methods
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+log = logging.getLogger("stlctl_controller")
+TIMES = ("dynamics_ms", "jacobian_ms", "covariance_ms", "assemble_ms", "solve_ms", "polish_ms")
+
+
+def _sibling(name: str) -> Any:
+    """Import ``HERE/name.py`` under a private name (no sys.path change)."""
+    key = f"_stlctl_export_{name.strip('_')}"
+    if key in sys.modules:
+        return sys.modules[key]
+    spec = importlib.util.spec_from_file_location(key, HERE / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[key] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def as_numpy(a: object) -> np.ndarray:
+    return np.asarray(a, dtype=np.float64)
+
+
+class LinearSignals:
+    """The barrier signals ``s = S x + s0`` (affine in the state, checked when exported); ``J = S``."""
+
+    def __init__(self, S: np.ndarray, s0: np.ndarray) -> None:
+        self.S, self.s0 = S, s0
+
+    def values(self, x: np.ndarray) -> np.ndarray:
+        return self.S @ x + self.s0
+
+    def __call__(self, x_now: np.ndarray, x_next: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.values(x_now), self.values(x_next), self.S
+
+
+class Rows:
+    """Barrier rows ``b_j(s) = s'Q_j s + q_j's + c_j``."""
+
+    def __init__(self, Q: np.ndarray, q: np.ndarray, c: np.ndarray) -> None:
+        self.Q, self.q, self.c = Q, q, c
+
+    def at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        Qs = self.Q @ s
+        return Qs @ s + self.q @ s + self.c, Qs
+
+
+_qp = _sibling("_qp")
+QPResult, polish = _qp.QPResult, _sibling("_polish").polish
+
+# @@STEPS@@
+
+
+class Policy(_PolicySteps):
+    def __init__(self, z: dict[str, np.ndarray], meta: dict[str, Any]) -> None:
+        p = meta["policy"]
+        self.n, self.m, self.layers, self.H = p["n"], p["m"], p["layers"], p["H"]
+        H, dtype = self.H, np.dtype(p["dtype"])
+        self.W = [z[f"policy.W.{k}"] for k in range(self.layers)]
+        self.head, self.u_half, self.u_mid = z["policy.head"], z["policy.u_half"], z["policy.u_mid"]
+        self.v = [np.zeros(W.shape[1], dtype=dtype) for W in self.W]
+        for v in self.v:
+            v[-1] = 1.0
+        self.c = [np.zeros(H, dtype=dtype) for _ in range(self.layers)]
+        self.gates, self.tmp, self.u = np.zeros(4 * H, dtype=dtype), np.zeros(H, dtype=dtype), np.zeros(self.m, dtype)
+        self._h = [v[v.shape[0] - H - 1: v.shape[0] - 1] for v in self.v]
+        self._hz = self.v[-1][self.v[-1].shape[0] - H - 1:]
+
+
+class Model(_ModelSteps):
+    def __init__(self, z: dict[str, np.ndarray], meta: dict[str, Any]) -> None:
+        p = meta["model"]
+        self.n, self.m, self.n_z, self.keep, self.width = p["n"], p["m"], p["n_z"], p["keep"], p["width"]
+        for net in ("f", "g"):
+            hidden = [(z[f"model.{net}.W.{i}"], z[f"model.{net}.b.{i}"]) for i in range(p[f"{net}_layers"])]
+            setattr(self, f"{net}_hidden", hidden)
+            setattr(self, f"{net}_out", (z[f"model.{net}.Wo"], z[f"model.{net}.bo"]))
+        for k in ("x_mean", "x_std", "d_mean", "d_std", "u_scale", "cuts", "pairs"):
+            setattr(self, k, z[f"model.{k}"])
+        self.rng = np.random.default_rng(0)
+        self._x = None
+
+
+class Filter(_FilterSteps):
+    def __init__(self, z: dict[str, np.ndarray], meta: dict[str, Any], model: Model) -> None:
+        f = meta["filter"]
+        self.cfg = SimpleNamespace(**f["cfg"])
+        self.n, self.m, self.R = meta["n_state"], meta["n_control"], f["R"]
+        self.u_low, self.u_high = z["filter.u_low"], z["filter.u_high"]
+        self.u_scale = float(max(1.0, np.max(self.u_high - self.u_low)))
+        for k in ("a_win", "b_win", "lam_rows", "q", "c", "is_soc", "Lt", "soc_of_row", "w"):
+            setattr(self, k, z[f"filter.{k}"])
+        self.rows = Rows(z["filter.Q"], self.q, self.c)
+        self.lin = LinearSignals(z["filter.S"], z["filter.s0"])
+        self.dynamics, self.covariance = model.dynamics, model.covariance
+        self.n_infeasible = 0
+        self.qp = _qp.make_qp("clarabel", self.w, self.cfg.slack_penalty, f["soc_dims"], f["clarabel"])
+
+
+class Controller:
+    """``reset()``, ``act(x) -> u`` (policy then filter), ``act(x, filter=False)``, ``last_info``."""
+
+    def __init__(self, directory: str | Path = HERE) -> None:
+        directory = Path(directory)
+        self.meta = json.loads((directory / "controller.json").read_text())
+        with np.load(directory / "controller.npz") as data:
+            z = {k: data[k] for k in data.files}
+        self.n_state, self.n_control = self.meta["n_state"], self.meta["n_control"]
+        self.policy = Policy(z, self.meta)
+        self.filter = Filter(z, self.meta, Model(z, self.meta)) if self.meta.get("filter") else None
+        self.t, self.last_info = 0, {}
+
+    @classmethod
+    def load(cls, directory: str | Path = HERE) -> Controller:
+        return cls(directory)
+
+    def reset(self, seed: int = 0) -> None:
+        """Start a new run: zero the policy's memory, ``t = 0``, restart the filter's random masks."""
+        self.policy.reset()
+        self.t, self.last_info = 0, {}
+        if self.filter is not None:
+            self.filter.reseed(seed)
+
+    def act(self, x: Any, filter: bool = True) -> np.ndarray:  # noqa: A002
+        """The control for state ``x (n,)`` at the current step; then ``t`` advances."""
+        x = np.asarray(x, dtype=np.float64).reshape(-1)
+        if x.shape != (self.n_state,):
+            raise ValueError(f"act: expected a state of {self.n_state} numbers, got shape {x.shape}")
+        u_nom = np.asarray(self.policy(x), dtype=np.float64)
+        info: dict[str, Any] = {"t": self.t, "u_nom": u_nom, "filtered": False, "modified": False}
+        u = u_nom
+        if filter and self.filter is not None:
+            u, finfo = self.filter.certify(x, u_nom, self.t)
+            u = np.asarray(u, dtype=np.float64)
+            info.update(finfo, filtered=True)
+        info["u"] = u
+        self.last_info = info
+        self.t += 1
+        return u

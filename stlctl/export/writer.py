@@ -1,0 +1,150 @@
+"""``export_controller(ctrl, out)``: write a trained controller as numpy arrays plus a small runtime.
+
+Format (why not ONNX or TorchScript): the policy is a 3 x 64 LSTM run one step at a time, the
+model two small MLPs, the filter a QP; stlctl already runs all three in numpy on the robot
+(:class:`~stlctl.learn.policy.FastPolicy`, :class:`~stlctl.learn.fastmodel.NumpyModel`, the
+Clarabel fast path). Their weights in one ``.npz`` and their step code in one ``.py`` need nothing
+beyond numpy and clarabel; ONNX would add onnxruntime (tens of MB) for the policy alone and could
+not express the filter, and TorchScript needs torch, the dependency the export exists to drop.
+
+The step code is not a second implementation: the writer copies the package's own methods
+(:data:`STEPS`) into the runtime file with :func:`inspect.getsource`, so the exported controller
+cannot drift from the package; ``tests/test_export.py`` checks the controls agree to 1e-6.
+"""
+
+from __future__ import annotations
+
+import ast
+import inspect
+import json
+import shutil
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from stlctl.errors import UserError
+
+FORMAT = 1
+RUNTIME = "stlctl_controller.py"
+TEMPLATE = Path(__file__).with_name("template.py")  # read as text, never imported
+
+
+class ExportError(UserError):
+    """The run cannot be exported (e.g. a barrier signal the runtime cannot evaluate)."""
+
+
+def _steps() -> str:
+    """The ``_PolicySteps``, ``_ModelSteps``, ``_FilterSteps`` classes from the package's sources."""
+    from stlctl.learn.fastmodel import NumpyModel
+    from stlctl.learn.policy import FastPolicy
+    from stlctl.safety import cbf
+
+    parts = [f"MODIFIED_TOL = {cbf.MODIFIED_TOL!r}\n"]
+    for name, cls, methods in (("_PolicySteps", FastPolicy, ("reset", "__call__")),
+                               ("_ModelSteps", NumpyModel, ("reseed", "_mlp", "_masks", "dynamics", "covariance")),
+                               ("_FilterSteps", cbf.CBFFilter, ("reseed", "_holds", "_sigma", "certify"))):
+        body = [inspect.getsource(getattr(cls, m)) for m in methods]
+        parts.append(f"class {name}:\n    \"\"\"Copied from {cls.__module__}.{cls.__qualname__}.\"\"\"\n\n"
+                     + "\n".join(body))
+    return "\n\n".join(parts)
+
+
+def runtime_source() -> str:
+    """The text of the runtime file: the template with the package's step methods pasted in."""
+    text = TEMPLATE.read_text().split("\n", 1)[1]  # drop the template's ruff line
+    return text.replace("# @@STEPS@@\n", _steps())
+
+
+def _linear_signals(filt: Any, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``S, s0`` with ``h(x) = S x + s0`` for the filter's barrier signals, or an ExportError."""
+    import torch
+
+    rng = np.random.default_rng(0)
+    X = rng.normal(0.0, 2.0, (64, n))
+    with torch.no_grad():
+        H = filt.lin.h(torch.from_numpy(X)).numpy()
+    A = np.hstack([X, np.ones((len(X), 1))])
+    coef, *_ = np.linalg.lstsq(A, H, rcond=None)
+    err = np.abs(A @ coef - H).max()
+    if err > 1e-9 * (1.0 + np.abs(H).max()):
+        names = sorted({name for name, _ in filt.lin.vars})
+        raise ExportError(f"the barrier signal(s) {', '.join(names)} are not affine in the state (max error "
+                          f"{err:.3g}); the standalone runtime evaluates affine signals only")
+    S, s0 = coef[:n].T.copy(), coef[n].copy()
+    S[np.abs(S) < 1e-12], s0[np.abs(s0) < 1e-12] = 0.0, 0.0
+    return S, s0
+
+
+def _policy_arrays(fast: Any) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    z = {f"policy.W.{k}": W for k, W in enumerate(fast.W)}
+    z.update({"policy.head": fast.head, "policy.u_half": fast.u_half, "policy.u_mid": fast.u_mid})
+    return z, {"n": fast.n, "m": fast.m, "layers": fast.layers, "H": fast.H, "dtype": str(fast.W[0].dtype)}
+
+
+def _model_arrays(snap: Any) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    z: dict[str, np.ndarray] = {}
+    meta = {"n": snap.n, "m": snap.m, "n_z": snap.n_z, "keep": snap.keep, "width": int(snap.width)}
+    for net in ("f", "g"):
+        hidden, (Wo, bo) = getattr(snap, f"{net}_hidden"), getattr(snap, f"{net}_out")
+        for i, (W, b) in enumerate(hidden):
+            z[f"model.{net}.W.{i}"], z[f"model.{net}.b.{i}"] = W, b
+        z[f"model.{net}.Wo"], z[f"model.{net}.bo"] = Wo, bo
+        meta[f"{net}_layers"] = len(hidden)
+    for k in ("x_mean", "x_std", "d_mean", "d_std", "u_scale", "cuts", "pairs"):
+        z[f"model.{k}"] = np.asarray(getattr(snap, k))
+    return z, meta
+
+
+def _filter_arrays(filt: Any, n: int) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    S, s0 = _linear_signals(filt, n)
+    z = {f"filter.{k}": np.asarray(getattr(filt, k)) for k in
+         ("u_low", "u_high", "a_win", "b_win", "lam_rows", "q", "c", "Q", "is_soc", "Lt", "soc_of_row", "w")}
+    z.update({"filter.S": S, "filter.s0": s0})
+    cfg = filt.cfg
+    soc_dims = [int((filt.soc_of_row == j).sum()) for j in range(filt.R)]
+    meta = {"R": filt.R, "soc_dims": soc_dims, "clarabel": cfg.clarabel_settings(),
+            "cfg": {k: getattr(cfg, k) for k in ("alpha", "slack_penalty", "slack_tol", "skip_if_safe", "polish")},
+            "rows": [b.label or b.kind for b in filt.barriers], "signals": [list(v) for v in filt.lin.vars]}
+    return z, meta
+
+
+def export_controller(ctrl: Any, out: str | Path, provenance: dict[str, Any] | None = None) -> Path:
+    """Write ``ctrl`` (a :class:`stlctl.Controller`) to directory ``out``; returns ``out``."""
+    out = Path(out)
+    if out.exists() and any(out.iterdir()) and not (out / "controller.json").exists():
+        raise ExportError(f"{out} exists and is not an exported controller: choose an empty or new directory")
+    robot = ctrl.robot
+    z, pmeta = _policy_arrays(ctrl._fast)
+    meta: dict[str, Any] = {"format": FORMAT, "robot": robot.name, "dt": robot.dt,
+                            "state": list(robot.state_names), "controls": list(robot.control_names),
+                            "u_low": list(robot.u_low), "u_high": list(robot.u_high),
+                            "n_state": robot.n_state, "n_control": robot.n_control, "cycle": ctrl.cycle,
+                            "spec": ctrl.spec.to_source(), "policy": pmeta, "filter": None, "model": None,
+                            **(provenance or {})}
+    if ctrl.filter is not None:
+        snap = getattr(ctrl.filter.dynamics, "__self__", None)
+        if snap is None or not hasattr(snap, "f_hidden"):
+            raise ExportError("the filter's model is not the numpy snapshot (cbf.backend / fast path off?)")
+        zm, meta["model"] = _model_arrays(snap)
+        zf, meta["filter"] = _filter_arrays(ctrl.filter, robot.n_state)
+        z.update(zm)
+        z.update(zf)
+    out.mkdir(parents=True, exist_ok=True)
+    np.savez(out / "controller.npz", **z)
+    (out / "controller.json").write_text(json.dumps(meta, indent=2, default=_plain) + "\n")
+    (out / RUNTIME).write_text(runtime_source())
+    from stlctl.safety import polish, qp
+
+    shutil.copyfile(qp.__file__, out / "_qp.py")
+    shutil.copyfile(polish.__file__, out / "_polish.py")
+    (out / "README.md").write_text((ast.get_docstring(ast.parse(TEMPLATE.read_text())) or "") + "\n")
+    return out
+
+
+def _plain(x: Any) -> Any:
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    raise TypeError(f"not JSON: {type(x).__name__}")

@@ -1,0 +1,136 @@
+"""The public Python API: ``stlctl.load_spec`` / ``Spec`` on numpy and torch, the docs' examples."""
+
+from __future__ import annotations
+
+import doctest
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+import stlctl
+from stlctl.spec.robustness import compile_formula
+
+REPO = Path(__file__).resolve().parents[1]
+REACH = "region goal = ball([1, 0], 0.5)\ntask = F[0, 4] (p in goal)\nsafety = G[0, 4] (p.y <= 1)"
+
+
+def _engine(spec: stlctl.Spec, sig: dict[str, np.ndarray], semantics: str = "classical") -> np.ndarray:
+    rob = compile_formula(spec.core.formula, semantics)
+    t = {k: torch.as_tensor(v, dtype=torch.float64) for k, v in sig.items()}
+    return rob(t).detach().numpy()
+
+
+def test_shapes_and_kinds_follow_the_input() -> None:
+    spec = stlctl.load_spec(REACH, signals={"p": 2})
+    assert spec.signals == {"p": 2} and spec.horizon == 4
+    rng = np.random.default_rng(0)
+    batch = rng.normal(size=(5, 6, 2))
+    ref = _engine(spec, {"p": batch})
+    one = spec.robustness(batch[2])                       # (T, d), the spec's only signal
+    assert isinstance(one, float) and one == pytest.approx(ref[2], abs=1e-12)
+    many = spec.robustness({"p": batch})                  # (B, T, d)
+    assert isinstance(many, np.ndarray) and many.shape == (5,)
+    np.testing.assert_allclose(many, ref, atol=1e-12)
+    # torch in, torch out, with gradients
+    x = torch.tensor(batch, requires_grad=True)
+    r = spec.robustness(x, semantics="sound")
+    assert isinstance(r, torch.Tensor) and r.shape == (5,)
+    r.sum().backward()
+    assert x.grad is not None and x.grad.abs().sum() > 0
+    np.testing.assert_allclose(r.detach().numpy(), _engine(spec, {"p": batch}, "sound"), atol=1e-9)
+    x1 = torch.tensor(batch[0], dtype=torch.float32)
+    assert spec.robustness(x1).shape == ()
+
+
+def test_scalar_signals_and_several_signals() -> None:
+    spec = stlctl.load_spec("task = F[0, 2] (x >= 1) and G[0, 2] (y <= 0)")
+    x, y = np.array([0.0, 2.0, 0.0]), np.array([-1.0, -0.5, -2.0])
+    assert spec.robustness({"x": x, "y": y}) == pytest.approx(0.5)
+    with pytest.raises(stlctl.SignalShapeError, match="reads 2 signals"):
+        spec.robustness(x)
+    with pytest.raises(stlctl.SignalShapeError, match="missing signal"):
+        spec.robustness({"x": x})
+    with pytest.raises(stlctl.SignalShapeError, match="needs 3 samples; got 2"):
+        spec.robustness({"x": x[:2], "y": y[:2]})
+    with pytest.raises(stlctl.SignalShapeError, match="mix numpy"):
+        spec.robustness({"x": x, "y": torch.tensor(y)})
+    tr = spec.trace({"x": np.r_[x, 5.0, 5.0], "y": np.r_[y, -1.0, -1.0]})
+    assert tr.shape == (3,)
+    assert tr[0] == pytest.approx(0.5) and tr[2] == pytest.approx(1.0)
+
+
+def test_satisfied_at_equality_follows_the_comparison() -> None:
+    ge = stlctl.load_spec("task = G[0, 1] (x >= 1)")
+    gt = stlctl.load_spec("task = G[0, 1] (x > 1)")
+    touch = np.array([1.0, 1.0])
+    assert ge.robustness(touch) == 0.0 and gt.robustness(touch) == 0.0
+    assert ge.satisfied(touch) is True
+    assert gt.satisfied(touch) is False
+    neg = stlctl.load_spec("task = not (x >= 1)")
+    assert neg.satisfied(np.array([1.0])) is False and neg.satisfied(np.array([0.5])) is True
+    batch = np.array([[[1.0], [1.0]], [[1.0], [0.5]], [[2.0], [3.0]]])
+    np.testing.assert_array_equal(ge.satisfied(batch), [True, False, True])
+
+
+def test_any_formula_can_be_monitored() -> None:
+    """'not in' a box is no barrier, but it is a perfectly good formula to monitor."""
+    spec = stlctl.load_spec("region obs = box([0, 0], [1, 1])\nsafety = G[0, 2] (p not in obs)", signals={"p": 2})
+    outside = np.array([[2.0, 2.0], [1.5, 0.5], [-1.0, 0.5]])
+    assert spec.robustness(outside) == pytest.approx(0.5)
+    assert spec.satisfied(outside) is True
+    on_edge = outside.copy()
+    on_edge[1] = [1.0, 0.5]                               # the closed box's boundary is "in"
+    assert spec.robustness(on_edge) == 0.0 and spec.satisfied(on_edge) is False
+
+
+def test_packaged_spec_by_name_with_robot_states() -> None:
+    spec = stlctl.load_spec("point_mass_reach", robot="point_mass")
+    assert spec.dt == 0.25 and spec.horizon == 20 and set(spec.signals) == {"p"}
+    states = np.zeros((21, 4))
+    states[:, 0] = np.linspace(-1.4, 1.2, 21)
+    states[:, 1] = 0.6                                    # pass north of the obstacle disc
+    states[10:, 0], states[10:, 1] = 1.2, 0.0             # then sit in the goal
+    r = spec.robustness(states[:, :2])
+    assert r > 0 and spec.satisfied(states[:, :2]) is True
+    robot = stlctl.load_robot("point_mass")
+    spec2 = stlctl.load_spec("point_mass_reach", robot=robot)
+    assert spec2.robustness(states[:, :2]) == r
+
+
+def test_bad_spec_names_are_user_errors() -> None:
+    with pytest.raises(stlctl.UserError, match="no such spec: nope"):
+        stlctl.load_spec("nope")
+
+
+def test_import_stlctl_is_lazy() -> None:
+    code = "import sys, stlctl; print('torch' in sys.modules, stlctl.__version__)"
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0 and res.stdout.split()[0] == "False", res.stdout + res.stderr
+    assert "load_spec" in dir(stlctl) and "Controller" in stlctl.__all__
+    with pytest.raises(AttributeError):
+        stlctl.no_such_thing  # noqa: B018
+
+
+@pytest.mark.parametrize("module", ["stlctl.api.spec_api", "stlctl.resources"])
+def test_module_doctests(module: str) -> None:
+    mod = __import__(module, fromlist=["_"])
+    res = doctest.testmod(mod, optionflags=doctest.NORMALIZE_WHITESPACE)
+    assert res.attempted > 0 and res.failed == 0
+
+
+@pytest.mark.parametrize("doc", ["docs/api.md", "README.md"])
+def test_docs_examples_run(doc: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The ``>>>`` examples of docs/api.md and of the README's "Use from Python" section."""
+    monkeypatch.chdir(REPO)
+    text = (REPO / doc).read_text()
+    if doc == "README.md":
+        text = text.split("## Use from Python", 1)[1].split("\n## ", 1)[0]
+    test = doctest.DocTestParser().get_doctest(text, {}, doc, doc, 0)
+    assert len(test.examples) >= 3, f"{doc}: no examples found"
+    runner = doctest.DocTestRunner(optionflags=doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS)
+    runner.run(test)
+    assert runner.failures == 0

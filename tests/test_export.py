@@ -1,0 +1,118 @@
+"""``stlctl export``: the exported runtime gives the package's controls without torch or stlctl.
+
+A real (tiny) point-mass run is trained once for the module; the exported controller is run in a
+subprocess in which ``import torch`` (and ``import stlctl``) fail, on 200 states, with and without
+the filter, and must agree with :class:`stlctl.Controller` to 1e-6.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import stlctl
+from stlctl.export import RUNTIME, ExportError, export_run
+from stlctl.resources import find_spec
+
+TINY = ["--set", "n_init_runs=8", "--set", "runs_per_cycle=2", "--set", "eval_episodes=2",
+        "--set", "model.max_epochs=5", "--set", "policy.layers=2", "--set", "policy.width=16",
+        "--set", "improve.n_rollouts=16", "--set", "improve.max_iterations=5", "--set", "improve.min_iterations=1",
+        "--set", "improve.val_size=8", "--set", "improve.val_every=1"]
+BLOCKED = """
+import sys, json
+import numpy as np
+for name in ("torch", "stlctl", "pybullet", "cvxpy"):
+    sys.modules[name] = None          # any import of these now raises ImportError
+sys.path.insert(0, sys.argv[1])
+from stlctl_controller import Controller
+c = Controller.load(sys.argv[1])
+states = np.load(sys.argv[2])
+out = {}
+for use in (True, False):
+    us, modified = [], 0
+    for ep in states:
+        c.reset(seed=7)
+        for x in ep:
+            us.append(c.act(x, filter=use))
+            modified += bool(c.last_info["modified"])
+    out[str(use)] = {"u": np.array(us).tolist(), "modified": modified}
+print(json.dumps(out))
+"""
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    run = tmp_path_factory.mktemp("export") / "run"
+    cmd = [sys.executable, "-m", "stlctl", "train", str(find_spec("point_mass_reach")), "--robot", "point_mass",
+           "--run", str(run), "--cycles", "1", "--seed", "0", *TINY]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env={**os.environ, "OMP_NUM_THREADS": "1"})
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    return run
+
+
+def _states() -> np.ndarray:
+    """10 runs of 20 states: from the start region straight at the obstacle disc and through it, so
+    the filter's rows are active and some controls must be corrected."""
+    rng = np.random.default_rng(3)
+    eps = []
+    for _ in range(10):
+        start = np.array([rng.uniform(-1.6, -1.2), rng.uniform(-0.3, 0.3)])
+        path = start + np.linspace(0.0, 1.0, 20)[:, None] * (np.array([0.1, 0.0]) - start)
+        vel = np.gradient(path, axis=0) / 0.25
+        eps.append(np.hstack([path, vel]))
+    return np.array(eps)
+
+
+def _in_package(ctrl: stlctl.Controller, states: np.ndarray, use: bool) -> tuple[np.ndarray, int]:
+    us, modified = [], 0
+    for ep in states:
+        ctrl.reset(seed=7)
+        for x in ep:
+            us.append(ctrl.act(x, filter=use))
+            modified += bool(ctrl.last_info["modified"])
+    return np.array(us), modified
+
+
+def test_exported_controls_equal_the_package_without_torch(run_dir: Path, tmp_path: Path) -> None:
+    out = export_run(run_dir, tmp_path / "ctrl")
+    assert {RUNTIME, "_qp.py", "_polish.py", "controller.npz", "controller.json"} <= {p.name for p in out.iterdir()}
+    meta = json.loads((out / "controller.json").read_text())
+    assert meta["robot"] == "point_mass" and meta["cycle"] == 1 and meta["filter"]["R"] > 0
+    states = _states()
+    assert states.shape[:2] == (10, 20)
+    np.save(tmp_path / "states.npy", states)
+    res = subprocess.run([sys.executable, "-c", BLOCKED, str(out), str(tmp_path / "states.npy")],
+                         capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert res.returncode == 0, res.stderr[-3000:]
+    got = json.loads(res.stdout)
+    ctrl = stlctl.Controller.load(run_dir)
+    for use in (True, False):
+        ref, modified = _in_package(ctrl, states, use)
+        exp = np.array(got[str(use)]["u"])
+        assert exp.shape == (200, 2)
+        np.testing.assert_allclose(exp, ref, rtol=0, atol=1e-6)
+        assert got[str(use)]["modified"] == modified
+        if use:
+            assert modified > 0, "the filter never corrected a control: the QP path was not compared"
+        else:
+            assert modified == 0
+    # the filter changed something, so the two passes differ
+    assert np.abs(np.array(got["True"]["u"]) - np.array(got["False"]["u"])).max() > 1e-3
+
+
+def test_cycle_choice_and_errors(run_dir: Path, tmp_path: Path) -> None:
+    with pytest.raises(stlctl.UserError, match="cycle 5 has no policy"):
+        export_run(run_dir, tmp_path / "x", cycle=5)
+    (tmp_path / "busy").mkdir()
+    (tmp_path / "busy" / "notes.txt").write_text("mine")
+    with pytest.raises(ExportError, match="not an exported controller"):
+        export_run(run_dir, tmp_path / "busy")
+    # exporting again into the same directory replaces the export
+    export_run(run_dir, tmp_path / "again", cycle=1)
+    export_run(run_dir, tmp_path / "again", cycle=1)
