@@ -1,0 +1,187 @@
+"""A Gymnasium environment for a spec on a robot: run any RL library on the task stlctl learns.
+
+``stlctl.gym.make(spec, robot)`` returns a :class:`gymnasium.Env` (needs ``pip install
+'stlctl[gym]'``):
+
+* **observation**: the robot's state ``x_t`` (``Box(-inf, inf, (n,))``: the descriptors give no
+  state bounds, and a learned policy may leave any box one could guess);
+* **action**: a control in the descriptor's box (``Box(u_low, u_high)``); actions outside it are
+  clipped, as stlctl's own runs clip them (wrap it in ``gymnasium.wrappers.RescaleAction`` for a
+  ``[-1, 1]`` box);
+* **episode**: ``reset`` draws ``x_0`` from the robot's initial distribution with the env's
+  ``np_random`` (so ``reset(seed=s)`` is reproducible), or takes ``options={"x0": [...]}``; the
+  episode ends (``terminated``) after ``steps`` controls, by default the spec's horizon, so the
+  trace ``x_0 .. x_T`` has the ``horizon + 1`` samples the formula reads. It is never truncated.
+* **reward** (``reward=``), always the *classical* (min/max) robustness of ``task and safety``:
+
+  - ``"terminal"`` (default): 0 on every step but the last, which gets ``rho(x_0 .. x_T)``;
+    ``> 0`` exactly when the run satisfies the spec.
+  - ``"dense"``: ``r_t = rho(held(x_0..x_t)) - rho(held(x_0..x_{t-1}))``, where ``held`` pads a
+    prefix to ``T + 1`` samples by repeating its last state (the robot holds still from then on,
+    as stlctl scores an emergency-stopped run). The rewards of an episode sum to
+    ``rho(x_0..x_T) - rho(held(x_0))``: the terminal reward minus a term fixed by the start, so an
+    undiscounted return ranks policies exactly as the terminal robustness does.
+
+  The reward depends on the whole run, not only on ``x_t``: a memoryless policy cannot in general
+  be optimal (stlctl's policy is an LSTM); give the agent memory or stack frames.
+* **by id**: ``gymnasium.make("stlctl.gym:stlctl/STL-v0", spec=..., robot=..., reward=...)`` gives
+  the same environment inside Gymnasium's standard wrappers, for tools that take an env id.
+* **info**: ``{"t": t}`` on each step; on the last step also ``robustness`` (classical, of
+  ``task and safety``), ``satisfied`` (``robustness > 0``), ``safety_robustness`` and ``unsafe``
+  (a safety row violated somewhere on the run: ``safety_robustness < 0``), the definitions of
+  ``stlctl eval``'s success and unsafe rates (without its emergency stop).
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from stlctl.errors import UserError
+from stlctl.robots.descriptor import RobotSpec, load_robot
+from stlctl.spec import Spec, load_spec, parse_spec
+from stlctl.spec.robustness import compile_formula
+
+try:
+    import gymnasium
+    from gymnasium import spaces
+except ImportError:  # the optional extra is not installed: make() says how to get it
+    gymnasium = None
+
+REWARDS = ("terminal", "dense")
+ENV_ID = "stlctl/STL-v0"  # gymnasium.make("stlctl.gym:stlctl/STL-v0", spec=..., robot=...) imports this module
+_Base: type = gymnasium.Env if gymnasium is not None else object
+if gymnasium is not None and ENV_ID not in gymnasium.registry:
+    gymnasium.register(ENV_ID, entry_point="stlctl.gym:make")
+
+
+def make(spec: Spec | str | Path, robot: RobotSpec | str | Path, *, reward: str = "terminal",
+         steps: int | None = None, dtype: Any = np.float32, render_mode: str | None = None,
+         size: tuple[int, int] = (480, 360)) -> STLEnv:
+    """The environment of ``spec`` (a path to a ``.stl`` file, spec text, or a :class:`Spec`) on
+    ``robot`` (a name such as ``unicycle``, a descriptor path, or a loaded ``RobotSpec``).
+
+    ``reward``: ``"terminal"`` or ``"dense"`` (module doc); ``steps``: controls per episode (default
+    and minimum: the spec's horizon); ``dtype``: of observations and actions;
+    ``render_mode``: ``None`` or ``"rgb_array"`` (for systems that can draw themselves), ``size``:
+    its ``(width, height)``.
+    """
+    if gymnasium is None:
+        raise UserError("stlctl.gym needs the gymnasium package: pip install 'stlctl[gym]' (or pip install "
+                        "gymnasium)")
+    rob = robot if isinstance(robot, RobotSpec) else load_robot(robot)
+    return STLEnv(_spec(spec, rob), rob, reward=reward, steps=steps, dtype=dtype, render_mode=render_mode,
+                  size=size)
+
+
+def _spec(spec: Spec | str | Path, robot: RobotSpec) -> Spec:
+    if isinstance(spec, Spec):
+        return spec
+    text = str(spec)
+    if isinstance(spec, Path) or ("\n" not in text and (text.endswith(".stl") or Path(text).is_file())):
+        return load_spec(text, robot)
+    return parse_spec(text, "<spec>", robot.signal_dims(), robot.dt, robot.train.get("run_steps"))
+
+
+class STLEnv(_Base):
+    """One spec on one robot as a Gymnasium environment (see the module doc)."""
+
+    metadata = {"render_modes": ["rgb_array"]}
+
+    def __init__(self, spec: Spec, robot: RobotSpec, *, reward: str = "terminal", steps: int | None = None,
+                 dtype: Any = np.float32, render_mode: str | None = None, size: tuple[int, int] = (480, 360)) -> None:
+        if reward not in REWARDS:
+            raise UserError(f"stlctl.gym: reward must be one of {', '.join(REWARDS)}, got {reward!r}")
+        if steps is not None and steps < spec.horizon:
+            raise UserError(f"stlctl.gym: steps={steps} is shorter than the spec's horizon ({spec.horizon} steps)")
+        if render_mode not in (None, "rgb_array"):
+            raise UserError(f"stlctl.gym: render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.spec_, self.robot, self.reward_kind, self.render_mode = spec, robot, reward, render_mode
+        self.steps = spec.horizon if steps is None else int(steps)
+        self.dtype, self.size = np.dtype(dtype), size
+        self.observation_space = spaces.Box(-np.inf, np.inf, (robot.n_state,), dtype=self.dtype)
+        self.action_space = spaces.Box(np.asarray(robot.u_low, self.dtype), np.asarray(robot.u_high, self.dtype),
+                                       dtype=self.dtype)
+        self._rho = compile_formula(spec.formula, "classical")
+        self._rho_safe = compile_formula(spec.safety, "classical") if spec.safety is not None else None
+        self.system = robot.make_system()
+        self._trace: list[np.ndarray] = []
+        self._last = 0.0
+
+    # ------------------------------------------------------------ robustness
+    def _held(self) -> torch.Tensor:
+        """The trace so far, padded with its last state to ``steps + 1`` samples: ``(1, steps + 1, n)``."""
+        xs = np.asarray(self._trace)
+        pad = np.repeat(xs[-1:], self.steps + 1 - len(xs), axis=0)
+        return torch.as_tensor(np.concatenate([xs, pad]), dtype=torch.float64)[None]
+
+    def robustness(self, which: str = "formula") -> float:
+        """Classical robustness of the formula (or of ``safety``) on the held trace so far."""
+        rho = self._rho if which == "formula" else self._rho_safe
+        if rho is None:
+            return float("inf")
+        with torch.no_grad():
+            return float(rho(self.robot.signals_of(self._held()))[0])
+
+    def _obs(self, x: np.ndarray) -> np.ndarray:
+        return np.asarray(x, dtype=self.dtype)
+
+    # ------------------------------------------------------------ gymnasium API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        if options and "x0" in options:
+            x0 = np.asarray(options["x0"], dtype=np.float64)
+            if x0.shape != (self.robot.n_state,):
+                raise UserError(f"stlctl.gym: options['x0'] must have {self.robot.n_state} entries "
+                                f"({', '.join(self.robot.state_names)}), got shape {x0.shape}")
+        else:
+            x0 = self.system.sample_initial_state(self.np_random)
+        x = np.asarray(self.system.reset(x0), dtype=np.float64)
+        self._trace = [x]
+        self._last = self.robustness() if self.reward_kind == "dense" else 0.0
+        return self._obs(x), {"t": 0}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        if not self._trace:
+            raise RuntimeError("stlctl.gym: call reset() before step()")
+        if len(self._trace) > self.steps:
+            raise RuntimeError("stlctl.gym: the episode is over; call reset()")
+        u = self.system.clip(np.asarray(action, dtype=np.float64).reshape(self.robot.n_control))
+        x = np.asarray(self.system.step(u), dtype=np.float64)
+        self._trace.append(x)
+        t = len(self._trace) - 1
+        done = t == self.steps
+        info: dict[str, Any] = {"t": t}
+        if self.reward_kind == "dense":
+            rho = self.robustness()
+            reward, self._last = rho - self._last, rho
+        else:
+            rho = self.robustness() if done else 0.0
+            reward = rho
+        if done:
+            safe = self.robustness("safety")
+            info.update(robustness=rho, satisfied=bool(rho > 0), safety_robustness=safe, unsafe=bool(safe < 0))
+        return self._obs(x), float(reward), done, False, info
+
+    def render(self) -> np.ndarray | None:
+        """An RGB image ``(H, W, 3)`` of the scene with the spec's regions (``render_mode="rgb_array"``)."""
+        if self.render_mode is None:
+            return None
+        import matplotlib.image
+
+        with tempfile.TemporaryDirectory() as tmp:
+            try:
+                path = self.system.render(Path(tmp) / "frame.png", list(self.spec_.all_regions().values()),
+                                          *self.size)
+            except NotImplementedError as exc:
+                raise UserError(f"stlctl.gym: {exc}") from None
+            img = matplotlib.image.imread(str(path))
+        rgb = img[..., :3]
+        return (rgb * 255).round().astype(np.uint8) if rgb.dtype != np.uint8 else rgb
+
+    def close(self) -> None:
+        self.system.close()
