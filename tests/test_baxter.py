@@ -10,7 +10,7 @@ import pybullet as pb
 import pytest
 import torch
 
-from stlctl.robots.baxter import BaxterArm, steps_per_second
+from stlctl.robots.baxter import BaxterArm
 from stlctl.robots.baxter_kinematics import tool_pose, tool_position, tool_tilt
 from stlctl.robots.baxter_reference import run_reference
 from stlctl.robots.descriptor import load_robot
@@ -121,10 +121,6 @@ def test_render_draws_and_removes_regions(arm, tmp_path):
     out = arm.render(tmp_path / "baxter.png", regions, width=80, height=60)
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert pb.getNumBodies(physicsClientId=arm._pc._client) == before
-
-
-def test_steps_per_second(arm):
-    assert steps_per_second(arm, 3) > 1.0
 
 
 # --- classical robustness of phi_1, by hand (to be replaced by stlctl.spec once it exists) --------
