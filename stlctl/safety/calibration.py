@@ -18,7 +18,7 @@ positive when the model is optimistic about the row. The calibrated multiplier i
 score exceeds ``lam_j`` with probability at most ``delta``). Only rows active at the transition's
 next step count. The loop scores model ``k - 1`` on the runs its own policy collected (which it was
 not trained on) and hands ``lam_j`` to cycle ``k``'s filter; see
-:meth:`stlctl.loop.cycles.Trainer.calibrate`.
+:mod:`stlctl.loop.calibrate`.
 """
 
 from __future__ import annotations
