@@ -36,7 +36,7 @@ from stlctl.robots.descriptor import load_robot
 from stlctl.spec import parse_spec
 from stlctl.spec.robustness import compile_formula
 
-# The pick-and-place formula of shared/reference/paper-notes.md (regions on Baxter's table).
+# The paper's pick-and-place formula phi_1 (Sec. VI; regions on Baxter's table).
 BAXTER_SPEC = """
 region pick = box([0.75, 0.25, -0.15], [0.85, 0.35, -0.05])
 region place = box([0.55, 0.35, -0.15], [0.65, 0.45, -0.05])
@@ -48,8 +48,8 @@ safety = G[0, 36] (p.z >= -0.15) and G[0, 36] (norm(p - [0.7, 0.325, -0.055]) >=
 LEGEND = """Rows: *policy step* = one control step at batch 1 (FastPolicy is what runs on the robot;
 the two torch rows are the alternatives it was measured against). *Improvement iteration* = one
 whole step of `improve_policy` (x0 and mask sampling, closed-loop rollout through the dropout
-model, Baxter forward kinematics, sound robustness of the pick-and-place formula of
-`shared/reference/paper-notes.md`, backward, clipping, Adam), timed between progress callbacks;
+model, Baxter forward kinematics, sound robustness of the paper's pick-and-place formula
+phi_1, backward, clipping, Adam), timed between progress callbacks;
 the indented rows split a rollout + backward into parts, for `LSTMPolicy.step` (the written-out
 cell) and for `nn.LSTM` on a length-1 sequence (oneDNN on CPU). *Model fit* = `train_model` with
 the default config (early stopping) on 1008 PyBullet Baxter transitions under uniform random
