@@ -76,4 +76,5 @@ def test_rejected_safety(text: str, needle: str) -> None:
     with pytest.raises(SafetyClassError) as info:
         barriers(text)
     assert needle in info.value.message
-    assert info.value.pos.line >= 1
+    # the position is on the safety line, inside the formula (after "safety = ")
+    assert info.value.pos.line == len(text.splitlines()) and info.value.pos.col > len("safety = ")
