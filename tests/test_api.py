@@ -9,9 +9,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import robustness_helpers as H
 import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import stlctl
+from stlctl.api import fastmon
+from stlctl.spec import ast as A
 from stlctl.spec.robustness import compile_formula
 
 REPO = Path(__file__).resolve().parents[1]
@@ -134,3 +139,51 @@ def test_docs_examples_run(doc: str, monkeypatch: pytest.MonkeyPatch) -> None:
     runner = doctest.DocTestRunner(optionflags=doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS)
     runner.run(test)
     assert runner.failures == 0
+
+
+# ---------------------------------------------------------------- the numpy monitor and the verdict
+
+
+@settings(max_examples=150, deadline=None)
+@given(f=H.formulas(depth=3, consts_ok=True), strict=st.booleans(), data=st.data())
+def test_numpy_monitor_equals_the_torch_engine(f: A.Formula, strict: bool, data: st.DataObject) -> None:
+    T1 = A.horizon(f) + 1 + data.draw(st.integers(0, 3))
+    sig = H.row(data.draw(H.signal_arrays(T1)), 0)
+    rob = compile_formula(f, "classical", strict_until=strict)
+    ref = rob.traces(H.to_torch({k: v[None] for k, v in sig.items()}))["root"][0].numpy()
+    got = fastmon.trace(f, sig, strict)
+    np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-12)
+    assert fastmon.robustness(f, sig, strict) == pytest.approx(float(ref[0]), abs=1e-12)
+
+
+@settings(max_examples=100, deadline=None)
+@given(f=H.formulas(depth=3), data=st.data())
+def test_verdict_agrees_with_the_sign_where_it_is_not_zero(f: A.Formula, data: st.DataObject) -> None:
+    from stlctl.api._verdict import verdict
+
+    T1 = A.horizon(f) + 1
+    sig = H.to_torch(data.draw(H.signal_arrays(T1, B=4)))
+    rob = compile_formula(f, "classical")
+    env = rob._env(sig, False).sig  # the engine's prepared signals
+    rho = rob(sig)
+    ok = verdict(f, {k: (v[..., None] if v.ndim == 2 else v) for k, v in env.items()}, rho)
+    nz = rho != 0
+    assert bool((ok[nz] == (rho[nz] > 0)).all())
+
+
+@pytest.mark.parametrize("spec_name", ["examples/temperature", "examples/planar_reach"])
+def test_numpy_monitor_on_the_example_traces(spec_name: str) -> None:
+    from stlctl.monitor import monitor_traces
+    from stlctl.resources import find_spec
+    from stlctl.spec import parse_spec
+    from stlctl.traces import read_trace, signal_dims_of, signals_from_columns
+
+    path = find_spec(spec_name)
+    csvs = sorted(path.parent.glob("heater_*.csv" if "temperature" in spec_name else "planar_*.csv"))
+    assert csvs
+    for res in monitor_traces(path, csvs):
+        tr = read_trace(res.path)
+        dims = signal_dims_of(tr)
+        spec = parse_spec(path.read_text(), str(path), dims, tr.time_step(), for_filter=False)
+        sig = {k: v[0].numpy() for k, v in signals_from_columns(tr, dims, torch.float64).items()}
+        assert fastmon.robustness(spec.formula, sig) == pytest.approx(res.robustness, abs=1e-12)
