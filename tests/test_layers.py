@@ -188,3 +188,13 @@ def test_the_architecture_doc_names_the_same_layers() -> None:
     for lay, rank in RANKS.items():
         row = rf"\|\s*{rank}\s*\|\s*\**{lay}\**\s*\|"
         assert re.search(row, text), f"the doc's table lacks layer {lay} (rank {rank})"
+
+
+def test_the_paths_the_doc_names_exist() -> None:
+    """Every file or folder the doc names in backticks (``spec/grammar.lark``, ``stlctl/cli/``) exists,
+    relative to the repository or to ``stlctl/``: a move that forgets the doc fails here."""
+    names = set(re.findall(r"`([\w.-]+(?:/[\w.-]+)*/?)`", DOC.read_text()))
+    paths = {n for n in names if "/" in n and (n.endswith("/") or re.search(r"\.(py|lark|md|yaml)$", n))}
+    assert paths, "the doc names no paths: has its format changed?"
+    missing = sorted(p for p in paths if not (ROOT / p).exists() and not (PKG / p).exists())
+    assert not missing, f"docs/dev/architecture.md names paths that do not exist: {missing}"
