@@ -187,3 +187,27 @@ def test_numpy_monitor_on_the_example_traces(spec_name: str) -> None:
         spec = parse_spec(path.read_text(), str(path), dims, tr.time_step(), for_filter=False)
         sig = {k: v[0].numpy() for k, v in signals_from_columns(tr, dims, torch.float64).items()}
         assert fastmon.robustness(spec.formula, sig) == pytest.approx(res.robustness, abs=1e-12)
+
+
+def test_start_violations_name_the_conjunct_and_the_share(tmp_path: Path) -> None:
+    from stlctl.api.authoring import sample_starts, start_violations
+    from stlctl.spec import load_spec as core_load
+
+    robot = stlctl.load_robot("point_mass")           # starts: px in [-1.6, -1.2], py in [-0.4, 0.4]
+    spec_file = tmp_path / "wrong_start.stl"
+    spec_file.write_text("region goal = ball([1.2, 0], 0.3)\n"
+                         "task = F[0, 4s] (p in goal) and (p.y >= 0)\n"
+                         "safety = G[0, 5s] (p.x >= -1.5) and G[1s, 5s] (p.x >= -1.0) and G[0, 5s] (p.y <= 1)\n")
+    spec = core_load(spec_file, robot)
+    starts = sample_starts(robot, 1000, seed=0)
+    found = {v.text: v for v in start_violations(spec, robot, starts=starts)}
+    # p.x >= -1.5 fails from px < -1.5: a quarter of the uniform start box
+    expect_x = float((starts[:, 0] < -1.5).mean())
+    assert found["G[0, 5s] (p.x >= -1.5)"].fraction == pytest.approx(expect_x)
+    assert 0.15 < expect_x < 0.35
+    assert found["p.y >= 0"].fraction == pytest.approx(float((starts[:, 1] < 0).mean()))
+    assert found["p.y >= 0"].part == "task"
+    # a window that starts later, an eventually, and a constraint every start meets: not reported
+    assert set(found) == {"G[0, 5s] (p.x >= -1.5)", "p.y >= 0"}
+    msg = found["G[0, 5s] (p.x >= -1.5)"].message()
+    assert msg.startswith("G[0, 5s] (p.x >= -1.5) is violated at t = 0 from ") and "% of initial states" in msg
