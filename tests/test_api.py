@@ -120,7 +120,8 @@ def test_import_stlctl_is_lazy() -> None:
         stlctl.no_such_thing  # noqa: B018
 
 
-@pytest.mark.parametrize("module", ["stlctl.api.spec_api", "stlctl.api.fastmon", "stlctl.api.jsonout", "stlctl.resources"])
+@pytest.mark.parametrize("module", ["stlctl.api.spec_api", "stlctl.api.fastmon", "stlctl.api.jsonout",
+                                    "stlctl.resources"])
 def test_module_doctests(module: str) -> None:
     mod = __import__(module, fromlist=["_"])
     res = doctest.testmod(mod, optionflags=doctest.NORMALIZE_WHITESPACE)
