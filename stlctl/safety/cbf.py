@@ -41,7 +41,6 @@ from collections.abc import Callable, Sequence
 from typing import Protocol
 
 import numpy as np
-import torch
 
 from stlctl.safety.barriers import BarrierRows, as_numpy
 from stlctl.safety.config import CBFConfig
@@ -65,8 +64,7 @@ class FilterModel(Protocol):
     the object of a bound method) may have ``reseed(seed)`` to restart it (see :meth:`CBFFilter.reseed`).
     """
 
-    def filter_callables(self, n_z: int = 20, seed: int = 0, fast: bool = True,
-                         generator: torch.Generator | None = None) -> tuple[Dynamics, Covariance]: ...
+    def filter_callables(self, n_z: int = 20, seed: int = 0) -> tuple[Dynamics, Covariance]: ...
 
 
 class CBFFilter:
@@ -266,9 +264,3 @@ class CBFFilter:
                         "jacobian_ms": (t2 - t1) * 1e3, "covariance_ms": (t3 - t2) * 1e3,
                         "assemble_ms": (t4 - t3) * 1e3, "solve_ms": res.ms, "polish_ms": polish_ms,
                         "total_ms": (time.perf_counter() - t_start) * 1e3}
-
-
-def model_callables(model: FilterModel, n_z: int = 20, generator: torch.Generator | None = None,
-                    fast: bool = True, seed: int = 0) -> tuple[Dynamics, Covariance]:
-    """``model.filter_callables(...)``: kept while callers move to :meth:`CBFFilter.from_model`."""
-    return model.filter_callables(n_z=n_z, seed=seed, fast=fast, generator=generator)
