@@ -5,8 +5,6 @@ signal touching a threshold). There the comparison decides: ``>=``, ``<=`` and `
 region hold at equality, ``>``, ``<`` and ``not in`` do not. This evaluates the formula on Boolean
 traces: each atom's truth from its classical value, then and/or/not/F/G/U as Boolean operators,
 in the engine's valid mode (``rho(phi, t)`` for ``t = 0 .. T - hrz(phi)``).
-
-If :mod:`stlctl.spec` provides its own verdict (``stlctl.spec.verdict.satisfied``), that one is used.
 """
 
 from __future__ import annotations
@@ -21,12 +19,6 @@ from stlctl.spec import ast
 
 def verdict(formula: ast.Formula, signals: dict[str, Tensor], rho: Tensor, strict_until: bool = False) -> Tensor:
     """``(B,)`` bool: does each trace satisfy ``formula`` at t = 0? ``rho``: its classical robustness."""
-    try:  # the spec package's own verdict, where it exists
-        from stlctl.spec.verdict import satisfied  # type: ignore[import-not-found]
-    except ImportError:
-        satisfied = None
-    if satisfied is not None:
-        return torch.as_tensor(satisfied(formula, signals, strict_until=strict_until))
     if bool((rho != 0).all()):
         return rho > 0
     T1 = next(iter(signals.values())).shape[1]

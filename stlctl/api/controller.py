@@ -1,5 +1,8 @@
 """The public controller API: a trained run's policy and safety filter as one object.
 
+A thin wrapper over the loop's :class:`~stlctl.loop.controller.SafeController` (the very object
+data collection and evaluation run), with the run's robot and spec at hand:
+
 >>> ctrl = Controller.load("runs/my_run")          # doctest: +SKIP
 >>> ctrl.reset()                                    # doctest: +SKIP
 >>> u = ctrl.act(x)             # policy, then the CBF filter   # doctest: +SKIP
@@ -18,6 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from stlctl.errors import UserError
+
 __all__ = ["Controller", "load_robot"]
 
 
@@ -29,25 +34,26 @@ def load_robot(name_or_path: str | Path) -> Any:
 
 
 class Controller:
-    """``reset()``, ``act(x) -> u`` (policy then filter), ``act(x, filter=False)``, ``last_info``."""
+    """``reset()``, ``act(x) -> u`` (policy then filter), ``act(x, filter=False)``, ``last_info``.
 
-    def __init__(self, policy: Any, safety_filter: Any, robot: Any, spec: Any, cycle: int,
-                 run_dir: Path | None = None) -> None:
-        from stlctl.learn.policy import FastPolicy
+    ``last_info``: ``t``, ``u_nom`` (the policy's control), ``u`` (the one returned), ``filtered``,
+    ``modified`` (the filter changed the control), ``policy_ms`` and, when the filter ran, ``filter``
+    (its diagnostics: active rows, barrier values, margins, slack, solver status and times).
+    """
 
-        self.policy, self.filter, self.robot, self.spec = policy, safety_filter, robot, spec
-        self.cycle, self.run_dir = cycle, run_dir
-        self._fast = FastPolicy(policy)
-        self.t = 0
-        self.last_info: dict[str, Any] = {}
+    def __init__(self, inner: Any, robot: Any, spec: Any, cycle: int, run_dir: Path | None = None) -> None:
+        self.inner, self.robot, self.spec, self.cycle, self.run_dir = inner, robot, spec, cycle, run_dir
 
     @classmethod
     def load(cls, run_dir: str | Path, cycle: int | None = None) -> Controller:
-        """Cycle ``cycle``'s policy and filter of a run (default: the last cycle with a policy)."""
-        trainer, k = _trainer(Path(run_dir), cycle)
-        model = trainer.load_model(k)
-        filt = trainer.make_filter(model, k, "eval") if trainer.spec.barriers else None
-        return cls(trainer.load_policy(k), filt, trainer.robot, trainer.spec, k, Path(run_dir))
+        """Cycle ``cycle``'s policy and filter of a run (default: the last trained cycle)."""
+        from stlctl.loop.context import RunContext
+        from stlctl.loop.controller import SafeController
+
+        ctx = RunContext.open(Path(run_dir))
+        k = ctx.trained_cycle(cycle)
+        inner = SafeController.for_cycle(ctx, k, filtered=bool(ctx.spec.barriers))
+        return cls(inner, ctx.robot, ctx.spec, k, Path(run_dir))
 
     @property
     def n_state(self) -> int:
@@ -57,53 +63,34 @@ class Controller:
     def n_control(self) -> int:
         return int(self.robot.n_control)
 
+    @property
+    def filter(self) -> Any:
+        """The CBF filter (None when the spec has no safety part)."""
+        return self.inner.filter
+
+    @property
+    def policy_step(self) -> Any:
+        """The policy's numpy single-step form (:class:`~stlctl.learn.policy.FastPolicy`)."""
+        return self.inner.nominal.fast
+
+    @property
+    def t(self) -> int:
+        return self.inner.t
+
+    @property
+    def last_info(self) -> dict[str, Any]:
+        return self.inner.last_info
+
     def reset(self, seed: int = 0) -> None:
         """Start a new run: zero the policy's memory, ``t = 0``, restart the filter's random masks."""
-        self._fast.reset()
-        self.t = 0
-        self.last_info = {}
-        if self.filter is not None:
-            self.filter.reseed(seed)
+        self.inner.reset(seed)
 
     def act(self, x: Any, filter: bool = True) -> np.ndarray:  # noqa: A002 - the documented keyword
         """The control for state ``x (n,)`` at the current step; then ``t`` advances."""
         x = np.asarray(x, dtype=np.float64).reshape(-1)
-        if x.shape != (self.n_state,):
-            from stlctl.errors import UserError
-
-            raise UserError(f"act: expected a state of {self.n_state} numbers, got shape {x.shape}")
-        u_nom = np.asarray(self._fast(x), dtype=np.float64)
-        info: dict[str, Any] = {"t": self.t, "u_nom": u_nom, "filtered": False, "modified": False}
-        u = u_nom
-        if filter and self.filter is not None:
-            u, finfo = self.filter.certify(x, u_nom, self.t)
-            u = np.asarray(u, dtype=np.float64)
-            info.update(finfo, filtered=True)
-        info["u"] = u
-        self.last_info = info
-        self.t += 1
+        if x.shape != (self.n_state,) or not np.isfinite(x).all():
+            raise UserError(f"act: expected a finite state of {self.n_state} numbers, got {x.tolist()}")
+        u = np.asarray(self.inner.act(x, filter=filter), dtype=np.float64)
+        info = self.inner.last_info
+        info["modified"] = bool(info.get("filter", {}).get("modified", False))
         return u
-
-
-def _trainer(run_dir: Path, cycle: int | None) -> tuple[Any, int]:
-    """The loop's view of a run directory and the cycle to use."""
-    from stlctl.errors import UserError
-    from stlctl.loop.config import from_dict
-    from stlctl.loop.cycles import Trainer
-    from stlctl.robots.descriptor import load_robot as _load
-    from stlctl.runs import RunDir
-    from stlctl.spec import load_spec
-
-    run = RunDir.open(run_dir)
-    robot = _load(run.path / "robot.yaml")
-    spec = load_spec(run.path / "spec.stl", robot)
-    trainer = Trainer(run, spec, robot, from_dict(run.config().get("train", {})), log=lambda _m: None)
-    done = sorted(int(p.parent.name) for p in (run.path / "cycles").glob("*/policy.pt"))
-    if not done:
-        raise UserError(f"{run.path}: no cycle has a trained policy yet")
-    k = done[-1] if cycle is None else int(cycle)
-    if k not in done:
-        raise UserError(f"{run.path}: cycle {k} has no policy (cycles with one: {', '.join(map(str, done))})")
-    if not (run.cycle_dir(k) / "model.pt").exists():
-        raise UserError(f"{run.path}: cycle {k} has no model.pt")
-    return trainer, k

@@ -22,7 +22,7 @@ import importlib.util
 import json
 import logging
 import sys
-import time  # noqa: F401 - used by the pasted step methods
+import time
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
@@ -151,17 +151,23 @@ class Controller:
             self.filter.reseed(seed)
 
     def act(self, x: Any, filter: bool = True) -> np.ndarray:  # noqa: A002
-        """The control for state ``x (n,)`` at the current step; then ``t`` advances."""
+        """The control for state ``x (n,)`` at the current step; then ``t`` advances.
+
+        ``last_info``: ``t``, ``u_nom``, ``u``, ``policy_ms``, ``filtered``, ``modified`` and, when the
+        filter ran, ``filter`` (its diagnostics and ``correction = |u - u_nom|``), as in stlctl.
+        """
         x = np.asarray(x, dtype=np.float64).reshape(-1)
-        if x.shape != (self.n_state,):
-            raise ValueError(f"act: expected a state of {self.n_state} numbers, got shape {x.shape}")
-        u_nom = np.asarray(self.policy(x), dtype=np.float64)
-        info: dict[str, Any] = {"t": self.t, "u_nom": u_nom, "filtered": False, "modified": False}
+        if x.shape != (self.n_state,) or not np.isfinite(x).all():
+            raise ValueError(f"act: expected a finite state of {self.n_state} numbers, got {x.tolist()}")
+        t0 = time.perf_counter()
+        u_nom = self.policy(x)
+        info: dict[str, Any] = {"t": self.t, "u_nom": u_nom, "policy_ms": (time.perf_counter() - t0) * 1e3,
+                                "filtered": False, "modified": False}
         u = u_nom
         if filter and self.filter is not None:
             u, finfo = self.filter.certify(x, u_nom, self.t)
-            u = np.asarray(u, dtype=np.float64)
-            info.update(finfo, filtered=True)
+            info["filter"] = {**finfo, "correction": float(np.linalg.norm(u - u_nom))}
+            info["filtered"], info["modified"] = True, bool(finfo["modified"])
         info["u"] = u
         self.last_info = info
         self.t += 1

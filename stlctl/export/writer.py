@@ -115,7 +115,7 @@ def export_controller(ctrl: Any, out: str | Path, provenance: dict[str, Any] | N
     if out.exists() and any(out.iterdir()) and not (out / "controller.json").exists():
         raise ExportError(f"{out} exists and is not an exported controller: choose an empty or new directory")
     robot = ctrl.robot
-    z, pmeta = _policy_arrays(ctrl._fast)
+    z, pmeta = _policy_arrays(ctrl.policy_step)
     meta: dict[str, Any] = {"format": FORMAT, "robot": robot.name, "dt": robot.dt,
                             "state": list(robot.state_names), "controls": list(robot.control_names),
                             "u_low": list(robot.u_low), "u_high": list(robot.u_high),
