@@ -15,8 +15,8 @@ import statistics
 from rich.console import Console
 from rich.table import Table
 
-from stlctl.robots.baxter import steps_per_second
 from stlctl.robots.descriptor import list_descriptors, load_robot
+from stlctl.robots.system import steps_per_second
 
 
 def rate(robot_name: str, steps: int, seed: int) -> float:

@@ -1,19 +1,23 @@
-"""Baxter left arm: FK parity with PyBullet, physics contract, and satisfiability of phi_1."""
+"""Baxter left arm on ``system: urdf``: parity with the dedicated module it replaced, physics
+contract, and satisfiability of phi_1.
+
+``fixtures/baxter_legacy.npz`` was recorded with the removed ``stlctl/robots/baxter.py`` and
+``baxter_kinematics.py`` (commit c243438): tool point and tilt on 200 random states, and 6 steps
+of the simulated arm under random torques. FK against PyBullet is in test_urdf.py.
+"""
 
 from __future__ import annotations
 
 import time
-from types import SimpleNamespace
+from pathlib import Path
 
 import numpy as np
-import pybullet as pb
 import pytest
 import torch
+from reference.baxter import run_reference
 
-from stlctl.robots.baxter import BaxterArm
-from stlctl.robots.baxter_kinematics import tool_pose, tool_position, tool_tilt
-from stlctl.robots.baxter_reference import run_reference
 from stlctl.robots.descriptor import load_robot
+from stlctl.robots.urdf_arm import UrdfArm
 
 torch.set_num_threads(1)
 Q0 = np.array([-0.6, -0.75, 0.0, 0.75, 0.0, 1.46, 0.0])
@@ -33,7 +37,7 @@ def arm(robot):
 
 
 def test_descriptor_loads(robot):
-    assert robot.system == "baxter" and robot.substeps == 200
+    assert robot.system == "urdf" and robot.substeps == 200 and robot.extra["joint_damping"] == 0.7
     assert robot.dt == pytest.approx(1 / 6)
     assert robot.n_state == 14 and robot.n_control == 7
     assert robot.u_high == (8.0,) * 4 + (3.0,) * 3 and robot.u_low == (-8.0,) * 4 + (-3.0,) * 3
@@ -46,25 +50,25 @@ def test_descriptor_loads(robot):
     assert np.degrees(sig["tilt"][0, 0, 0].item()) == pytest.approx(6.35, abs=0.01)
 
 
-def test_fk_matches_pybullet(arm):
-    rng = np.random.default_rng(0)
-    qs = rng.uniform(arm.q_low, arm.q_high, size=(200, 7))
-    sim_p, sim_z = [], []
-    for q in qs:
-        arm.reset(np.concatenate([q, np.zeros(7)]))
-        p, rot = arm.tool_pose_sim()
-        sim_p.append(p)
-        sim_z.append(rot[:, 2])
-    pos, rot = tool_pose(torch.as_tensor(qs, dtype=torch.float64))
-    assert np.abs(pos.numpy() - np.array(sim_p)).max() < 1e-5
-    assert np.abs(rot[..., 2].numpy() - np.array(sim_z)).max() < 1e-5
-    tilt = tool_tilt(torch.as_tensor(qs)).numpy()[:, 0]
-    np.testing.assert_allclose(tilt, np.arccos(-np.clip(np.array(sim_z)[:, 2], -1, 1)), atol=1e-4)
+LEGACY = np.load(Path(__file__).parent / "fixtures" / "baxter_legacy.npz")
 
 
-def test_signal_maps_differentiable():
+def test_signals_identical_to_the_dedicated_module(robot):
+    sig = robot.signals_of(torch.as_tensor(LEGACY["x"]))
+    np.testing.assert_allclose(sig["p"].numpy(), LEGACY["p"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(sig["tilt"].numpy(), LEGACY["tilt"], rtol=0, atol=1e-12)
+
+
+def test_dynamics_identical_to_the_dedicated_module(arm):
+    arm.reset(LEGACY["x0"])
+    traj = np.stack([LEGACY["x0"]] + [arm.step(u) for u in LEGACY["us"]])
+    np.testing.assert_allclose(traj, LEGACY["traj"], rtol=0, atol=1e-9)
+
+
+def test_signal_maps_differentiable(robot):
     x = torch.as_tensor(np.tile(X0, (4, 1)), dtype=torch.float32).requires_grad_(True)
-    (tool_position(x).sum() + tool_tilt(x).sum()).backward()
+    sig = robot.signals_of(x)
+    (sig["p"].sum() + sig["tilt"].sum()).backward()
     assert torch.isfinite(x.grad).all() and x.grad[:, :7].abs().sum() > 0
     assert torch.all(x.grad[:, 7:] == 0)  # velocities do not move the tool point
 
@@ -96,7 +100,7 @@ def test_torque_box_is_applied(arm):
 def test_deterministic_and_independent_instances(robot, arm):
     rng = np.random.default_rng(2)
     x0, us = arm.sample_initial_state(rng), rng.uniform(arm.u_low, arm.u_high, size=(6, 7))
-    other = BaxterArm(robot)
+    other = UrdfArm(robot)
     try:
         arm.reset(x0)
         other.reset(X0)
@@ -111,16 +115,6 @@ def test_deterministic_and_independent_instances(robot, arm):
         other.close()
     np.testing.assert_array_equal(np.array(run_a), np.array(run_b))
     np.testing.assert_array_equal(np.array(run_a), np.array(run_c))
-
-
-def test_render_draws_and_removes_regions(arm, tmp_path):
-    arm.reset(X0)
-    regions = [SimpleNamespace(kind="box", lo=(0.65, 0.5, -0.12), hi=(0.75, 0.6, -0.02), name="pick"),
-               SimpleNamespace(kind="ball", center=(0.7, 0.325, -0.055), radius=0.1, name="obs")]
-    before = pb.getNumBodies(physicsClientId=arm._pc._client)
-    out = arm.render(tmp_path / "baxter.png", regions, width=80, height=60)
-    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert pb.getNumBodies(physicsClientId=arm._pc._client) == before
 
 
 # --- classical robustness of phi_1, by hand (to be replaced by stlctl.spec once it exists) --------
@@ -139,8 +133,8 @@ def _eventually_always(m: np.ndarray, a: int, b: int, hold: int) -> float:
 
 def phi1_robustness(states: np.ndarray) -> float:
     """rho of phi_1 at t = 0, steps of 1/6 s: F[0,15] G[0,3] pick, F[18,33] G[0,3] place, G[0,36]."""
-    x = torch.as_tensor(states, dtype=torch.float64)
-    p, tilt = tool_position(x).numpy(), tool_tilt(x).numpy()[:, 0]
+    sig = load_robot("baxter").signals_of(torch.as_tensor(states, dtype=torch.float64))
+    p, tilt = sig["p"].numpy(), sig["tilt"].numpy()[:, 0]
     assert len(p) == 37
     return min(_eventually_always(_box(p, PICK), 0, 15, 3),
                _eventually_always(_box(p, PLACE), 18, 33, 3),

@@ -172,16 +172,16 @@ class _Validator:
             raise self.err("substeps", f"must be a positive integer, got {substeps!r}")
         states = self._names("state")
         cnames, low, high = self._controls()
-        init = self._init(len(states))
-        sincos = self._structure(len(states))
         for key in ("scene", "params", "train"):
             if not isinstance(self.raw.get(key, {}), dict):
                 raise self.err(key, "expected a mapping")
         ctx = MapContext(self.path, states, dict(self.raw.get("params", {}) or {}),
                          {k: self.raw[k] for k in own if k in self.raw})
         validate_extra = getattr(system_cls, "validate_extra", None)
-        if validate_extra is not None:  # before the signals: their maps may need these keys
+        if validate_extra is not None:  # before init and signals: the state size and maps may follow from them
             ctx = MapContext(ctx.path, states, ctx.params, dict(validate_extra(ctx)))
+        init = self._init(len(states))
+        sincos = self._structure(len(states))
         class_maps = getattr(system_cls, "descriptor_signal_maps", None)
         signals = parse_signals(self.need("signals"), ctx, signal_maps(), self.err,
                                 class_maps(ctx) if class_maps is not None else None)

@@ -65,6 +65,24 @@ class System(ABC):
         return np.clip(np.asarray(u, dtype=np.float64), self.u_low, self.u_high)
 
 
+def steps_per_second(robot: Any, n: int = 60, seed: int = 0) -> float:
+    """Control steps per second of wall time under uniform random controls (``robot``: spec or system)."""
+    import time
+
+    system = robot if isinstance(robot, System) else robot.make_system()
+    rng = np.random.default_rng(seed)
+    try:
+        system.reset(system.sample_initial_state(rng))
+        us = rng.uniform(system.u_low, system.u_high, size=(n, len(system.u_low)))
+        start = time.perf_counter()
+        for u in us:
+            system.step(u)
+        return n / (time.perf_counter() - start)
+    finally:
+        if system is not robot:
+            system.close()
+
+
 def sample_init(init: dict[str, Any], rng: np.random.Generator) -> np.ndarray:
     """Uniform initial-state distribution: ``{low: [...], high: [...]}``."""
     low = np.asarray(init["low"], dtype=np.float64)
@@ -106,7 +124,7 @@ def _load_builtin() -> None:
     # Importing the modules registers their systems and maps; optional ones may be absent.
     import importlib
 
-    for mod in ("stlctl.robots.point_mass", "stlctl.robots.baxter", "stlctl.robots.fleet"):
+    for mod in ("stlctl.robots.point_mass", "stlctl.robots.fleet", "stlctl.robots.urdf_arm"):
         try:
             with quiet_stdout():
                 importlib.import_module(mod)

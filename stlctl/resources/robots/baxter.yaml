@@ -1,12 +1,21 @@
 # Baxter Research Robot, left arm, joint-torque control on top of gravity compensation
-# (Liu, Nishioka, Belta, ICRA 2023). Simulated by stlctl/robots/baxter.py (PyBullet, DIRECT mode)
+# (Liu, Nishioka, Belta, ICRA 2023). Simulated by stlctl/robots/urdf_arm.py (PyBullet, DIRECT mode)
 # from stlctl/robots/assets/baxter_left_arm.urdf (numbers: RethinkRobotics/baxter_common 1.2.0, BSD).
-# Frame: the arm base frame (top of the pedestal; x forward, y to Baxter's left, z up), metres.
+# Frame: the arm base frame = world (top of the pedestal; x forward, y to Baxter's left, z up),
+# metres. The pedestal stands on the floor 0.93 m below (Rethink's Gazebo spawn height).
 name: baxter
 description: >-
   Baxter's left arm (7 revolute joints) in PyBullet. Controls are joint torques added to gravity
   compensation; the tool point is the electric gripper's endpoint (frame left_gripper).
-system: baxter
+system: urdf
+# "stlctl:" = a file shipped inside the stlctl package (relative to its directory).
+urdf: stlctl:robots/assets/baxter_left_arm.urdf
+# Joint order = paper order.
+joints: [left_s0, left_s1, left_e0, left_e1, left_w0, left_w1, left_w2]
+control: torque
+# Rethink's URDF <dynamics damping> on all 7 joints, set explicitly (see substeps).
+joint_damping: 0.7
+base: {position: [0, 0, 0], rpy: [0, 0, 0]}
 
 # Control period of the paper, 6 Hz. A horizon of 6 s is 36 steps.
 dt: "1/6"
@@ -19,7 +28,7 @@ substeps: 200
 state: [q1, q2, q3, q4, q5, q6, q7, dq1, dq2, dq3, dq4, dq5, dq6, dq7]
 
 # Torques ADDED to gravity compensation g(q) (inverse dynamics at the current q, dq = ddq = 0,
-# recomputed every physics substep). The paper's box: 8 N*m on shoulder/elbow, 3 N*m on the wrist
+# recomputed every physics substep; not clipped to the effort limits, see params). The paper's box: 8 N*m on shoulder/elbow, 3 N*m on the wrist
 # (16 % / 20 % of the URDF effort limits). Commands outside the box are clipped to it.
 controls:
   tau1: {low: -8.0, high: 8.0}
@@ -38,31 +47,40 @@ init:
   high: [-0.5, -0.65,  0.1, 0.85,  0.1, 1.56,  0.1, 0, 0, 0, 0, 0, 0, 0]
 
 signals:
-  p:    {map: baxter_tool_position}   # tool point (3), torch forward kinematics = PyBullet to ~1e-7 m
-  tilt: {map: baxter_tilt}            # gripper axis angle from straight down (1), radians
+  p:    {map: link_position, link: left_gripper}                # tool point (3), = PyBullet to ~1e-7 m
+  tilt: {map: link_tilt, link: left_gripper, axis: [0, 0, 1]}  # gripper axis from straight down (1), rad
   q:    {slice: [0, 7]}               # joint angles (7)
   dq:   {slice: [7, 14]}              # joint velocities (7)
 
 scene:
-  # Table top (box). Upper face at z = -0.155: Rethink's Gazebo demo cafe table (top face 0.775 m
-  # above the floor) under a base 0.93 m above the floor. Size from the same cafe-table model;
-  # centred at y = 0.30 instead of Gazebo's 0 so that it lies under the left arm's pick and place
-  # regions. It starts at x = 0.5435, in front of the pedestal (x <= 0.417).
-  table: {top_z: -0.155, center_xy: [1.0, 0.30], size: [0.913, 0.913, 0.04]}
-  # The body plane x = 0.50 (a virtual wall; the spec keeps p.x >= x_body). Drawn only.
-  body_plane: {x: 0.50}
-  # Spherical obstacle resting on the table top (bottom at -0.155), between pick and place.
-  obstacle: {center: [0.70, 0.325, -0.055], radius: 0.10}
+  boxes:
+    # Table top. Upper face at z = -0.155: Rethink's Gazebo demo cafe table (top face 0.775 m
+    # above the floor) under a base 0.93 m above the floor. Size from the same cafe-table model;
+    # centred at y = 0.30 instead of Gazebo's 0 so that it lies under the left arm's pick and place
+    # regions. It starts at x = 0.5435, in front of the pedestal (x <= 0.417).
+    - {name: table, center: [1.0, 0.30, -0.175], size: [0.913, 0.913, 0.04]}
+    # Its column from the floor to the underside, drawn only.
+    - {name: leg, center: [1.0, 0.30, -0.5625], size: [0.08, 0.08, 0.735], collide: false,
+       rgba: [0.35, 0.35, 0.35, 1]}
+    # The body plane x = 0.50 (a virtual wall; the spec keeps p.x >= x_body), drawn only, as a
+    # thin outline (TinyRenderer has no alpha).
+    - {name: body_top, center: [0.5, 0.0, 0.45], size: [0.008, 1.2, 0.008], collide: false, rgba: [0.15, 0.35, 0.9, 1]}
+    - {name: body_bottom, center: [0.5, 0.0, -0.15], size: [0.008, 1.2, 0.008], collide: false, rgba: [0.15, 0.35, 0.9, 1]}
+    - {name: body_left, center: [0.5, 0.6, 0.15], size: [0.008, 0.008, 0.6], collide: false, rgba: [0.15, 0.35, 0.9, 1]}
+    - {name: body_right, center: [0.5, -0.6, 0.15], size: [0.008, 0.008, 0.6], collide: false, rgba: [0.15, 0.35, 0.9, 1]}
+  balls:
+    # Spherical obstacle resting on the table top (bottom at -0.155), between pick and place.
+    - {name: obstacle, center: [0.70, 0.325, -0.055], radius: 0.10}
+  floor: -0.93
   # The table and the obstacle have collision shapes, but the arm does not collide with them:
   # safety is the spec's job, and contact impulses would make the transitions non-smooth for the
   # learner. The spec constrains the tool point only, so other links (and the finger tips, 3.5 mm
   # beyond it) can pass through table or ball unnoticed. Set true to let PyBullet resolve contacts.
   arm_contacts: false
+  camera: {target: [0.45, 0.25, 0.05], distance: 2.2, yaw: 125, pitch: -25}
 
 params:
-  base_height: 0.93       # arm base frame above the floor (Rethink's Gazebo spawn height)
   gravity: 9.81           # m/s^2; cancelled exactly at every substep unless the effort clip bites
-  joint_damping: 0.7      # N*m*s/rad, Rethink's URDF <dynamics damping>, on all 7 joints
   # What happens when g(q) + u exceeds the URDF effort limit (50 N*m s0..e1, 15 N*m w0..w2):
   # "none" = nothing, the gravity compensation is ideal and only u is bounded (by the box above),
   # as in the paper. Gravity alone needs up to 56 N*m on left_s1 inside the joint limits (46.6 at

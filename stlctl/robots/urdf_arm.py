@@ -1,0 +1,169 @@
+"""Any fixed-base arm from its URDF in PyBullet (DIRECT mode): ``system: urdf``.
+
+State ``x = (q_1..q_n, dq_1..dq_n)`` for the descriptor's ``joints`` (rad or m, and their rates),
+control ``u`` (one per joint), held for one control period ``dt`` = ``substeps`` physics steps.
+
+``control: torque`` (default): at every physics substep of length ``h = dt / substeps`` the motors
+apply ``tau = g(q) + clip(u, u_low, u_high)``, where ``g(q)`` = ``calculateInverseDynamics(q,
+dq=0, ddq=0)`` is the gravity torque at the current angles. Velocity terms are left out on
+purpose: with them the "compensation" turns into a Coriolis feed-forward that reached thousands
+of N*m under random inputs (Baxter). The total is not clipped to the URDF effort limits unless
+``params.total_torque: clip_to_effort``: the box bounds the input added to gravity compensation
+(as in Liu et al.), and clipping would make some reachable postures impossible to hold.
+
+``control: velocity``: ``u`` is a joint velocity target for PyBullet's velocity motors, whose
+force is bounded by the URDF effort limits (they hold the arm against gravity themselves).
+
+Joint limits are PyBullet's: it enforces the URDF's lower/upper limits of revolute and prismatic
+joints with limit constraints; the initial states are checked against them when the descriptor
+loads. Joint damping (the descriptor's ``joint_damping``, else each joint's URDF value) is set on
+every controlled joint with ``changeDynamics``; PyBullet applies it explicitly, which is stable
+only for ``h < 2 I / c`` (the lightest link's inertia I), so light wrists need fast physics.
+Link linear/angular damping is zeroed and PyBullet's default velocity motors are disabled in
+torque mode, so damping and the applied torque are the only non-conservative forces. Movable
+joints that are not controlled are held by position motors at ``params.hold`` (default 0).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+import pybullet as pb
+
+from stlctl.robots import urdf_descriptor as ud
+from stlctl.robots.arm_scene import build_scene, render_scene
+from stlctl.robots.signals import MapContext
+from stlctl.robots.system import SignalMap, System, direct_client, register_system
+
+
+@register_system("urdf")
+class UrdfArm(System):
+    """One PyBullet client per instance, so several arms can be simulated side by side."""
+
+    descriptor_keys: ClassVar[tuple[str, ...]] = ud.URDF_KEYS
+
+    @classmethod
+    def validate_extra(cls, ctx: MapContext) -> dict[str, Any]:
+        return ud.validate_extra(ctx)
+
+    @classmethod
+    def descriptor_signal_maps(cls, ctx: MapContext) -> dict[str, SignalMap]:
+        return dict(ud.SIGNAL_MAPS)
+
+    @classmethod
+    def check_descriptor(cls, robot: Any) -> None:
+        ud.check_descriptor(robot)
+
+    def __init__(self, robot: Any) -> None:
+        super().__init__(robot)
+        ex, params = robot.extra, dict(robot.params)
+        self.substeps = int(robot.substeps)
+        self.h = self.dt / self.substeps
+        self.velocity_mode = ex["control"] == "velocity"
+        self.clip_effort = str(params.get("total_torque", "none")) == "clip_to_effort"
+        self.kinematics = ex["kinematics"]
+        self._pc = c = direct_client()
+        c.setTimeStep(self.h)
+        c.setGravity(0, 0, -float(params.get("gravity", 9.81)))
+        base = ex["base"]
+        self.arm = c.loadURDF(str(ex["urdf"]), base["position"], c.getQuaternionFromEuler(base["rpy"]),
+                              useFixedBase=True, flags=pb.URDF_USE_INERTIA_FROM_FILE)
+        infos = [c.getJointInfo(self.arm, j) for j in range(c.getNumJoints(self.arm))]
+        index = {i[1].decode(): i[0] for i in infos}
+        self.links = {i[12].decode(): i[0] for i in infos}
+        # inverse dynamics and the mass matrix take every movable joint, in PyBullet's order
+        self.dofs = [i[0] for i in infos if i[2] != pb.JOINT_FIXED]
+        self.joints = [index[name] for name in ex["joints"]]
+        self.cols = [self.dofs.index(j) for j in self.joints]
+        self.n = len(self.joints)
+        info = [infos[j] for j in self.joints]
+        self.q_low, self.q_high = np.array([i[8] for i in info]), np.array([i[9] for i in info])
+        self.effort = np.array([i[10] for i in info])
+        urdf_damping = np.array([i[6] for i in info])
+        d = ex["joint_damping"]
+        self.damping = urdf_damping if d is None else np.full(self.n, float(d))
+        c.changeDynamics(self.arm, -1, linearDamping=0.0, angularDamping=0.0)
+        for j, dj in zip(self.joints, self.damping, strict=True):
+            c.changeDynamics(self.arm, j, jointDamping=float(dj), linearDamping=0.0, angularDamping=0.0)
+        # Default velocity motors would act as a brake; force 0 turns them off for TORQUE_CONTROL.
+        c.setJointMotorControlArray(self.arm, self.joints, pb.VELOCITY_CONTROL, forces=[0.0] * self.n)
+        self.held = [(index[name], value) for name, value in self.kinematics.held.items()]
+        for j, value in self.held:
+            c.resetJointState(self.arm, j, value)
+            c.setJointMotorControl2(self.arm, j, pb.POSITION_CONTROL, targetPosition=value,
+                                    force=float(infos[j][10]) if np.isfinite(infos[j][10]) else 100.0)
+        self.scene_bodies = build_scene(c, self.arm, dict(robot.scene))
+        self.reset(np.concatenate([np.clip(np.zeros(self.n), self.q_low, self.q_high), np.zeros(self.n)]))
+
+    # ------------------------------------------------------------------ dynamics
+    def state(self) -> np.ndarray:
+        js = self._pc.getJointStates(self.arm, self.joints)
+        return np.array([s[0] for s in js] + [s[1] for s in js])
+
+    def reset(self, x0: np.ndarray) -> np.ndarray:
+        x0 = np.asarray(x0, dtype=np.float64)
+        if x0.shape != (2 * self.n,) or not np.all(np.isfinite(x0)):
+            raise ValueError(f"{self.robot.name}: expected a finite state of shape ({2 * self.n},), got {x0.shape}")
+        for j, q, dq in zip(self.joints, x0[:self.n], x0[self.n:], strict=True):
+            self._pc.resetJointState(self.arm, j, float(q), float(dq))
+        for j, value in self.held:
+            self._pc.resetJointState(self.arm, j, value, 0.0)
+        return self.state()
+
+    def _all_q(self, q: np.ndarray) -> list[float]:
+        full = [s[0] for s in self._pc.getJointStates(self.arm, self.dofs)]
+        for col, v in zip(self.cols, q, strict=True):
+            full[col] = float(v)
+        return full
+
+    def gravity_torque(self, q: np.ndarray) -> np.ndarray:
+        """``g(q)``: joint torques that hold ``q`` at rest (inverse dynamics, dq = ddq = 0)."""
+        zero = [0.0] * len(self.dofs)
+        return np.array(self._pc.calculateInverseDynamics(self.arm, self._all_q(q), zero, zero))[self.cols]
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """The controlled joints' block of the joint-space inertia matrix at ``q``."""
+        m = np.array(self._pc.calculateMassMatrix(self.arm, self._all_q(q)))
+        return m[np.ix_(self.cols, self.cols)]
+
+    def step(self, u: np.ndarray) -> np.ndarray:
+        u = np.asarray(u, dtype=np.float64)
+        if u.shape != (self.n,) or not np.all(np.isfinite(u)):
+            raise ValueError(f"{self.robot.name}: expected a finite control of shape ({self.n},), got {u.shape}")
+        u = self.clip(u)
+        # Hot loop: raw pybullet calls with an explicit client id (the BulletClient wrapper costs
+        # about 2 us per call, a quarter of a substep).
+        cid, arm, joints, dofs, cols = self._pc._client, self.arm, self.joints, self.dofs, self.cols
+        if self.velocity_mode:
+            pb.setJointMotorControlArray(arm, joints, pb.VELOCITY_CONTROL, targetVelocities=u.tolist(),
+                                         forces=self.effort.tolist(), physicsClientId=cid)
+            for _ in range(self.substeps):
+                pb.stepSimulation(physicsClientId=cid)
+            return self.state()
+        zero = [0.0] * len(dofs)
+        lim = self.effort if self.clip_effort else np.full(self.n, np.inf)
+        for _ in range(self.substeps):
+            q = [s[0] for s in pb.getJointStates(arm, dofs, physicsClientId=cid)]
+            g = np.asarray(pb.calculateInverseDynamics(arm, q, zero, zero, physicsClientId=cid))[cols]
+            tau = np.clip(g + u, -lim, lim)
+            pb.setJointMotorControlArray(arm, joints, pb.TORQUE_CONTROL, forces=tau.tolist(), physicsClientId=cid)
+            pb.stepSimulation(physicsClientId=cid)
+        return self.state()
+
+    def link_pose_sim(self, link: str) -> tuple[np.ndarray, np.ndarray]:
+        """PyBullet's frame of ``link`` (world position, 3x3 rotation) at the current state."""
+        s = self._pc.getLinkState(self.arm, self.links[link], computeForwardKinematics=True)
+        return np.array(s[4]), np.array(self._pc.getMatrixFromQuaternion(s[5])).reshape(3, 3)
+
+    # ------------------------------------------------------------------ output
+    def render(self, path: Path, regions: list[Any] | None = None, width: int = 960, height: int = 720) -> Path:
+        """PNG of arm, scene and spec regions (see :func:`stlctl.robots.arm_scene.render_scene`)."""
+        return render_scene(self._pc, dict(self.robot.scene), path, regions, width, height)
+
+    def close(self) -> None:
+        # Without close() the BulletClient disconnects when it is garbage-collected.
+        if self._pc is not None:
+            self._pc.disconnect()
+            self._pc = None
