@@ -101,3 +101,17 @@ def test_project_metadata() -> None:
     assert "Programming Language :: Python :: 3.11" in classifiers
     assert any(c.startswith("License :: OSI Approved") or c.startswith("Topic ::") for c in classifiers)
     assert project["scripts"]["stlctl"].startswith("stlctl.cli")
+
+
+def test_written_files_respect_the_umask(tmp_path: Path) -> None:
+    from stlctl.atomic import atomic_write_text
+
+    old = os.umask(0o022)
+    try:
+        atomic_write_text(tmp_path / "a.json", "{}")
+        os.umask(0o077)
+        atomic_write_text(tmp_path / "b.json", "{}")
+    finally:
+        os.umask(old)
+    assert (tmp_path / "a.json").stat().st_mode & 0o777 == 0o644
+    assert (tmp_path / "b.json").stat().st_mode & 0o777 == 0o600
