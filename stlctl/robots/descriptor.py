@@ -37,21 +37,13 @@ import numpy as np
 import torch
 import yaml
 
-from stlctl.errors import UserError
 from stlctl.resources import find_robot, robot_index
+from stlctl.robots.errors import DescriptorError  # defined there (no import cycles); importable from here
 from stlctl.robots.signals import MapContext, SignalDef, parse_signals
 from stlctl.robots.system import System, signal_maps, systems
 
 # The packaged descriptors (they ship in the wheel); the repo's ./robots is a link to them.
 ROBOTS_DIR = Path(__file__).resolve().parents[1] / "resources" / "robots"
-
-
-class DescriptorError(UserError, ValueError):
-    """A robot descriptor is invalid; the message names the file and the key."""
-
-    def __init__(self, path: Path | str, key: str, message: str) -> None:
-        self.path, self.key, self.detail = str(path), key, message
-        super().__init__(f"{path}: {key}: {message}" if key else f"{path}: {message}")
 
 
 @dataclass(frozen=True)

@@ -33,25 +33,26 @@ from __future__ import annotations
 import importlib
 import importlib.metadata
 import sys
-import traceback
 from pathlib import Path
 
+from stlctl.robots.errors import DescriptorError
 from stlctl.robots.system import System, register_system, systems
+from stlctl.robots.user_system import describe, wrap
 
 GROUP = "stlctl.systems"
 
 
-def _err(path: Path | str, message: str) -> Exception:
-    from stlctl.robots.descriptor import DescriptorError  # here: descriptor imports this module
-
+def _err(path: Path | str, message: str) -> DescriptorError:
     return DescriptorError(path, "system", message)
 
 
-def system_class(name: object, descriptor: Path | str) -> type[System]:
+def system_class(name: object, descriptor: Path | str, search_dir: Path | str | None = None) -> type[System]:
     """The System class for ``system: name`` in the descriptor at ``descriptor`` (see module doc).
 
-    A user class is wrapped and registered under ``name``, so ``RobotSpec.make_system`` and forked
-    worker processes find it like a built-in one.
+    ``search_dir`` is where a ``module:Class`` module is looked for first (default: the descriptor's
+    directory; a run directory's copy of a descriptor passes the original's). A user class is wrapped
+    and registered under ``name``, so ``RobotSpec.make_system`` and forked worker processes find it
+    like a built-in one.
     """
     registry = systems()
     if isinstance(name, str) and name in registry:
@@ -65,10 +66,11 @@ def system_class(name: object, descriptor: Path | str) -> type[System]:
             user_cls = ep.load()
         except Exception as exc:  # noqa: BLE001 - any failure of the user's package is reported
             raise _err(descriptor, f"entry point {name!r} ({ep.value}) of group {GROUP} cannot be loaded: "
-                       f"{_describe(exc)}") from None
+                       f"{describe(exc)}") from None
         label = f"{name} ({ep.value})"
     elif ":" in name:
-        user_cls = import_class(name, Path(descriptor).resolve().parent, descriptor)
+        where = Path(search_dir) if search_dir is not None else Path(descriptor).parent
+        user_cls = import_class(name, where.resolve(), descriptor)
         label = name
     else:
         known = sorted(set(registry) | set(eps))
@@ -76,8 +78,6 @@ def system_class(name: object, descriptor: Path | str) -> type[System]:
                    f"'package.module:ClassName' for your own class, see docs/robots.md)")
     if not isinstance(user_cls, type):
         raise _err(descriptor, f"{label} is a {type(user_cls).__name__}, not a class")
-    from stlctl.robots.user_system import wrap
-
     return register_system(name)(wrap(user_cls, label))
 
 
@@ -101,9 +101,9 @@ def import_class(target: str, directory: Path, descriptor: Path | str) -> object
         if exc.name is not None and (module_name == exc.name or module_name.startswith(exc.name + ".")):
             raise _err(descriptor, f"no module {module_name!r} in {directory} (the descriptor's directory) "
                        "or on sys.path (PYTHONPATH)") from None
-        raise _err(descriptor, f"importing module {module_name!r} failed: {_describe(exc)}") from None
+        raise _err(descriptor, f"importing module {module_name!r} failed: {describe(exc)}") from None
     except Exception as exc:  # noqa: BLE001 - a SyntaxError or any error the user's module raises
-        raise _err(descriptor, f"importing module {module_name!r} failed: {_describe(exc)}") from None
+        raise _err(descriptor, f"importing module {module_name!r} failed: {describe(exc)}") from None
     finally:
         if added:
             sys.path.remove(str(directory))
@@ -114,14 +114,3 @@ def import_class(target: str, directory: Path, descriptor: Path | str) -> object
             raise _err(descriptor, f"module {module_name!r} ({where}) has no attribute {attr!r}")
         obj = getattr(obj, part)
     return obj
-
-
-def _describe(exc: BaseException) -> str:
-    """``Type: message (file:line)`` of an exception from user code, the innermost frame."""
-    text = f"{type(exc).__name__}: {exc}"
-    if isinstance(exc, SyntaxError):  # its message already says file and line
-        return text
-    frames = traceback.extract_tb(exc.__traceback__)
-    if frames:
-        text += f" ({frames[-1].filename}:{frames[-1].lineno})"
-    return text

@@ -12,6 +12,7 @@ message naming the file and ``system``, not in the middle of training.
 from __future__ import annotations
 
 import inspect
+import traceback
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -19,6 +20,7 @@ import numpy as np
 import torch
 
 from stlctl.errors import UserError
+from stlctl.robots.errors import DescriptorError
 from stlctl.robots.system import SignalFn, SignalMap, System, sample_init
 
 REQUIRED = ("reset", "step")
@@ -26,6 +28,17 @@ REQUIRED = ("reset", "step")
 
 class UserSystemError(UserError):
     """A user's system returned a state stlctl cannot use (wrong shape, NaN) while running."""
+
+
+def describe(exc: BaseException) -> str:
+    """``Type: message (file:line)`` of an exception from user code, at its innermost frame."""
+    text = f"{type(exc).__name__}: {exc}"
+    if isinstance(exc, SyntaxError):  # its message already says file and line
+        return text
+    frames = traceback.extract_tb(exc.__traceback__)
+    if frames:
+        text += f" ({frames[-1].filename}:{frames[-1].lineno})"
+    return text
 
 
 def wrap(user_cls: type, label: str) -> type[System]:
@@ -92,8 +105,6 @@ class UserSystem(System):
     @classmethod
     def check_descriptor(cls, robot: Any) -> None:
         """Probe the class once (see the module doc); every failure is a DescriptorError on ``system``."""
-        from stlctl.robots.descriptor import DescriptorError
-
         def fail(msg: str) -> DescriptorError:
             return DescriptorError(robot.path, "system", f"{cls.label}: {msg}")
 
@@ -107,8 +118,6 @@ class UserSystem(System):
         user_check = getattr(cls.user_cls, "check_descriptor", None)
         if user_check is not None:
             user_check(robot)  # the user's own DescriptorErrors pass through unchanged
-        from stlctl.robots.plugins import _describe
-
         system = None
         try:
             system = cls(robot)
@@ -121,7 +130,7 @@ class UserSystem(System):
             raise fail(str(exc).removeprefix(f"system {cls.label}: ")) from None
         except Exception as exc:  # noqa: BLE001 - the user's code failed: say where, no traceback
             stage = "construction" if system is None else "the first reset/step"
-            raise fail(f"{stage} failed: {_describe(exc)}") from None
+            raise fail(f"{stage} failed: {describe(exc)}") from None
         finally:
             if system is not None:
                 system.close()
@@ -130,9 +139,6 @@ class UserSystem(System):
     def descriptor_signal_maps(cls, ctx: Any) -> dict[str, SignalMap]:
         """The class's own torch signal maps (``{map: NAME}`` looks here first), each checked on a
         state batch. ``ctx`` is the descriptor's MapContext (path, state_names, params)."""
-        from stlctl.robots.descriptor import DescriptorError
-        from stlctl.robots.plugins import _describe
-
         def fail(msg: str) -> DescriptorError:
             return DescriptorError(ctx.path, "system", f"{cls.label}: {msg}")
 
@@ -144,7 +150,7 @@ class UserSystem(System):
                 takes = len(inspect.signature(provider).parameters)
                 provider = provider(dict(ctx.params)) if takes >= 1 else provider()
         except Exception as exc:  # noqa: BLE001 - the user's code failed: say where, no traceback
-            raise fail(f"signal_maps() failed: {_describe(exc)}") from None
+            raise fail(f"signal_maps() failed: {describe(exc)}") from None
         if not isinstance(provider, dict):
             raise fail(f"signal_maps must give a dict name -> fn or (dim, fn), got {type(provider).__name__}")
         out = {}
@@ -164,9 +170,7 @@ def _probe_map(fn: SignalFn, n: int, fail: Any) -> int:
     try:
         y = fn(torch.zeros(2, 3, n, dtype=torch.float64))
     except Exception as exc:  # noqa: BLE001
-        from stlctl.robots.plugins import _describe
-
-        raise fail(f"failed on a (2, 3, {n}) batch of states: {_describe(exc)}") from None
+        raise fail(f"failed on a (2, 3, {n}) batch of states: {describe(exc)}") from None
     if not isinstance(y, torch.Tensor):
         raise fail(f"returned {type(y).__name__}, not a torch tensor (signal maps must be torch functions)")
     if tuple(y.shape) == (2, 3):
