@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 from stlctl.spec.ast import Ball, Box, Formula, Pos, horizon, make_and, regions_used, signals_used
 from stlctl.spec.errors import HorizonTooLongError, SafetyClassError, Source, SpecError, TypeMismatchError
+from stlctl.spec.files import check_dt, read_spec_text
 from stlctl.spec.parse import parse_text
 from stlctl.spec.pretty import formula_text, spec_source
 from stlctl.spec.safety import Barrier, classify_safety
@@ -20,7 +21,7 @@ from stlctl.spec.safety import Barrier, classify_safety
 if TYPE_CHECKING:
     from stlctl.robots.descriptor import RobotSpec
 
-__all__ = ["Spec", "SpecError", "load_spec", "parse_spec", "Barrier"]
+__all__ = ["Spec", "SpecError", "load_spec", "parse_spec", "read_spec_text", "Barrier"]
 
 
 @dataclass(frozen=True)
@@ -61,15 +62,20 @@ class Spec:
 
 
 def parse_spec(text: str, name: str = "<spec>", signals: dict[str, int] | None = None,
-               dt: float | None = None, max_steps: int | None = None, for_filter: bool = True) -> Spec:
+               dt: float | None = None, max_steps: int | None = None, for_filter: bool = True,
+               signal_origin: str = "the robot's signals") -> Spec:
     """Parse and check spec text; ``signals`` maps the robot's signal names to dimensions.
+
+    ``signal_origin`` says where ``signals`` came from, for the hint of an unknown name (e.g. the
+    columns of a CSV file).
 
     ``for_filter``: also classify ``safety`` into barrier rows for the CBF filter, which restricts
     its conjuncts to ``G[a,b] (affine or quadratic predicate)``. Monitoring passes False: any
     formula may be monitored, the restriction is only for building a filter (``check --robot``, ``train``).
     """
     source = Source(text, name)
-    parsed = parse_text(text, name, signals, dt)
+    dt = check_dt(dt, name)
+    parsed = parse_text(text, name, signals, dt, signal_origin)
     if parsed.task is None and parsed.safety is None:
         raise TypeMismatchError("the spec defines neither 'task' nor 'safety'", Pos(),
                                 "add a line like: task = F[0, 10] (p in goal)").with_source(source)
@@ -94,15 +100,8 @@ def load_spec(path: str | Path, robot: RobotSpec | None = None, dt: float | None
               max_steps: int | None = None, for_filter: bool = True) -> Spec:
     """Read a ``.stl`` file; with a robot, its signals and dt (``dt`` overrides the robot's)."""
     p = Path(path)
-    try:
-        text = p.read_text()
-    except FileNotFoundError:
-        raise SpecError(f"no such spec file: {p}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SpecError(f"cannot read {p}: {exc}") from None
+    text = read_spec_text(p)
     signals = robot.signal_dims() if robot is not None else None
     if dt is None and robot is not None:
         dt = robot.dt
-    if max_steps is None and robot is not None:
-        max_steps = robot.train.get("run_steps")
     return parse_spec(text, str(p), signals, dt, max_steps, for_filter)

@@ -26,218 +26,33 @@ Interval bounds are whole steps here; seconds were converted by the parser. Ever
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
-import numpy as np
-
-
-@dataclass(frozen=True)
-class Pos:
-    line: int = 0
-    col: int = 0
-    end_line: int = 0
-    end_col: int = 0
-
-
-NOPOS = Pos()
-
-
-# ---------------------------------------------------------------- expressions
-
-
-@dataclass(frozen=True)
-class Expr:
-    pos: Pos = field(default=NOPOS, compare=False, kw_only=True)
-
-    @property
-    def shape(self) -> int:
-        """0 for a scalar, n for a vector of length n."""
-        raise NotImplementedError
-
-
-@dataclass(frozen=True)
-class Num(Expr):
-    value: float
-
-    @property
-    def shape(self) -> int:
-        return 0
-
-
-@dataclass(frozen=True)
-class VecConst(Expr):
-    values: tuple[float, ...]
-
-    @property
-    def shape(self) -> int:
-        return len(self.values)
-
-
-@dataclass(frozen=True)
-class Signal(Expr):
-    """A robot signal; ``dim == 1`` signals are scalars."""
-
-    name: str
-    dim: int
-
-    @property
-    def shape(self) -> int:
-        return 0 if self.dim == 1 else self.dim
-
-
-@dataclass(frozen=True)
-class Vec(Expr):
-    items: tuple[Expr, ...]
-
-    @property
-    def shape(self) -> int:
-        return len(self.items)
-
-
-@dataclass(frozen=True)
-class Index(Expr):
-    expr: Expr
-    index: int
-
-    @property
-    def shape(self) -> int:
-        return 0
-
-
-@dataclass(frozen=True)
-class BinOp(Expr):
-    op: str  # + - * / ^
-    lhs: Expr
-    rhs: Expr
-
-    @property
-    def shape(self) -> int:
-        return max(self.lhs.shape, self.rhs.shape)
-
-
-@dataclass(frozen=True)
-class Neg(Expr):
-    expr: Expr
-
-    @property
-    def shape(self) -> int:
-        return self.expr.shape
-
-
-@dataclass(frozen=True)
-class Call(Expr):
-    fn: str  # abs sqrt norm dot min max
-    args: tuple[Expr, ...]
-
-    @property
-    def shape(self) -> int:
-        return self.args[0].shape if self.fn == "abs" else 0
-
-
-# ---------------------------------------------------------------- regions
-
-
-@dataclass(frozen=True)
-class Box:
-    name: str
-    lo: tuple[float, ...]
-    hi: tuple[float, ...]
-    kind: str = "box"
-
-    @property
-    def dim(self) -> int:
-        return len(self.lo)
-
-
-@dataclass(frozen=True)
-class Ball:
-    name: str
-    center: tuple[float, ...]
-    radius: float
-    kind: str = "ball"
-
-    @property
-    def dim(self) -> int:
-        return len(self.center)
-
-
-Region = Box | Ball
-
-
-# ---------------------------------------------------------------- formulas
-
-
-@dataclass(frozen=True)
-class Formula:
-    pos: Pos = field(default=NOPOS, compare=False, kw_only=True)
-
-
-@dataclass(frozen=True)
-class BoolConst(Formula):
-    value: bool
-
-
-@dataclass(frozen=True)
-class Predicate(Formula):
-    """``lhs op rhs`` with robustness ``mu`` (``mu >= 0`` iff satisfied, ``>`` vs ``>=`` only at 0)."""
-
-    mu: Expr
-    lhs: Expr
-    op: str  # >= > <= <
-    rhs: Expr
-
-
-@dataclass(frozen=True)
-class InRegion(Formula):
-    expr: Expr
-    region: Box | Ball
-    negated: bool = False
-
-
-@dataclass(frozen=True)
-class Not(Formula):
-    child: Formula
-
-
-@dataclass(frozen=True)
-class And(Formula):
-    children: tuple[Formula, ...]
-
-
-@dataclass(frozen=True)
-class Or(Formula):
-    children: tuple[Formula, ...]
-
-
-@dataclass(frozen=True)
-class Implies(Formula):
-    lhs: Formula
-    rhs: Formula
-
-
-@dataclass(frozen=True)
-class Eventually(Formula):
-    a: int
-    b: int
-    child: Formula
-
-
-@dataclass(frozen=True)
-class Always(Formula):
-    a: int
-    b: int
-    child: Formula
-
-
-@dataclass(frozen=True)
-class Until(Formula):
-    a: int
-    b: int
-    lhs: Formula
-    rhs: Formula
-
-
-Temporal = Eventually | Always
+from stlctl.spec.nodes import (  # noqa: F401 - the node classes are part of this module's API
+    NOPOS,
+    Always,
+    And,
+    Ball,
+    BinOp,
+    BoolConst,
+    Box,
+    Call,
+    Eventually,
+    Expr,
+    Formula,
+    Implies,
+    Index,
+    InRegion,
+    Neg,
+    Not,
+    Num,
+    Or,
+    Pos,
+    Predicate,
+    Region,
+    Signal,
+    Until,
+    Vec,
+    VecConst,
+)
 
 
 def children(f: Formula) -> tuple[Formula, ...]:
@@ -332,5 +147,68 @@ def regions_used(f: Formula) -> dict[str, Box | Ball]:
     return out
 
 
-def as_array(x: tuple[float, ...]) -> np.ndarray:
-    return np.asarray(x, dtype=np.float64)
+# Deepest nesting of formulas and expressions a spec may have. Every later stage (printing,
+# CBF classification, compiling, evaluating) walks the tree recursively with a few Python frames
+# per level; 200 levels stay far below Python's default limit of 1000 frames, and real specs
+# nest fewer than 20. A chain of binary operators (``x + x + ... + x``) counts one level per operator.
+MAX_NESTING = 200
+
+
+def subnodes(n: object) -> tuple[object, ...]:
+    """The direct sub-formulas and sub-expressions of any AST node."""
+    if isinstance(n, Predicate):
+        return (n.mu, n.lhs, n.rhs)
+    if isinstance(n, InRegion):
+        return (n.expr,)
+    if isinstance(n, Formula):
+        return children(n)
+    if isinstance(n, (Index, Neg)):
+        return (n.expr,)
+    if isinstance(n, BinOp):
+        return (n.lhs, n.rhs)
+    if isinstance(n, Vec):
+        return n.items
+    if isinstance(n, Call):
+        return n.args
+    return ()
+
+
+def _heights_and_sizes(root: object) -> dict[int, tuple[int, int]]:
+    """``id(node) -> (height, expanded size)`` for every node under ``root``, iteratively.
+
+    Memoised by identity: ``let`` substitution shares subtrees, so a spec can denote a tree far
+    larger than its text (each ``let b = a + a`` doubles it); this counts it without expanding it.
+    """
+    memo: dict[int, tuple[int, int]] = {}
+    stack: list[tuple[object, bool]] = [(root, False)]
+    while stack:
+        node, ready = stack.pop()
+        if id(node) in memo:
+            continue
+        kids = subnodes(node)
+        if ready or not kids:
+            stats = [memo[id(k)] for k in kids]
+            memo[id(node)] = (1 + max((h for h, _ in stats), default=0), 1 + sum(n for _, n in stats))
+            continue
+        stack.append((node, True))
+        stack.extend((k, False) for k in kids if id(k) not in memo)
+    return memo
+
+
+def too_deep(root: Formula | Expr, limit: int = MAX_NESTING) -> Formula | Expr | None:
+    """The node at nesting level ``limit + 1`` on the deepest path below ``root``, or None.
+
+    Iterative, so it works on trees of any depth, unlike the recursive walks elsewhere.
+    """
+    memo = _heights_and_sizes(root)
+    if memo[id(root)][0] <= limit + 1:
+        return None
+    node: object = root
+    for _ in range(limit + 1):
+        node = max(subnodes(node), key=lambda k: memo[id(k)][0])
+    return node  # type: ignore[return-value]
+
+
+def expanded_size(root: Formula | Expr) -> int:
+    """Number of nodes of the tree with every shared (``let``) subtree counted at each use."""
+    return _heights_and_sizes(root)[id(root)][1]

@@ -78,8 +78,19 @@ def const_values(e: Expr) -> tuple[float, ...]:
     return (e.value,) if isinstance(e, Num) else e.values  # type: ignore[union-attr]
 
 
+def _real(v: object, pos: Pos) -> float:
+    """A folded constant as a float; complex (``(-1) ^ 0.5``), inf and NaN results are refused here."""
+    if isinstance(v, complex) or not math.isfinite(v):  # type: ignore[arg-type]
+        what = "is not a real number" if isinstance(v, complex) else "overflows a 64-bit float"
+        raise TypeMismatchError(f"this constant expression {what}", pos,
+                                "every number in a spec must be real and finite")
+    return float(v)  # type: ignore[arg-type]
+
+
 def _fold(values: list[float] | tuple[float, ...], shape: int, pos: Pos) -> Expr:
-    return Num(float(values[0]), pos=pos) if shape == 0 else VecConst(tuple(float(x) for x in values), pos=pos)
+    if shape == 0:
+        return Num(_real(values[0], pos), pos=pos)
+    return VecConst(tuple(_real(x, pos) for x in values), pos=pos)
 
 
 def binop(op: str, a: Value, b: Value, pos: Pos) -> Expr:
@@ -104,7 +115,10 @@ def binop(op: str, a: Value, b: Value, pos: Pos) -> Expr:
             fn = {"+": lambda p, q: p + q, "-": lambda p, q: p - q, "*": lambda p, q: p * q,
                   "/": lambda p, q: p / q, "^": lambda p, q: p ** q}[op]
             return _fold([fn(p, q) for p, q in zip(xs, ys, strict=True)], n, pos)
-        except (ZeroDivisionError, OverflowError, ValueError) as exc:
+        except OverflowError:
+            raise TypeMismatchError("this constant expression overflows a 64-bit float", pos,
+                                    "every number in a spec must be real and finite") from None
+        except (ZeroDivisionError, ValueError) as exc:
             raise TypeMismatchError(f"cannot compute {op!r} on these constants ({exc})", pos) from None
     return BinOp(op, x, y, pos=pos)
 
@@ -164,9 +178,9 @@ def call(fn: str, args: list[Value], pos: Pos, name: str = "") -> Expr | Box | B
                 raise TypeMismatchError("sqrt() of a negative constant", pos)
             return Num(math.sqrt(vals[0][0]), pos=pos)
         if fn == "norm":
-            return Num(math.sqrt(sum(v * v for v in vals[0])), pos=pos)
+            return _fold([math.hypot(*vals[0])], 0, pos)
         if fn == "dot":
-            return Num(sum(p * q for p, q in zip(vals[0], vals[1], strict=True)), pos=pos)
+            return _fold([sum(p * q for p, q in zip(vals[0], vals[1], strict=True))], 0, pos)
         flat = [v for vs in vals for v in vs]
         return Num(min(flat) if fn == "min" else max(flat), pos=pos)
     return Call(fn, tuple(xs), pos=pos)
