@@ -22,9 +22,9 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import torch
 
 from stlctl.spec.ast import (
     Always,
@@ -46,6 +46,9 @@ from stlctl.spec.ast import (
     conjuncts,
 )
 from stlctl.spec.errors import SafetyClassError
+
+if TYPE_CHECKING:
+    import torch
 
 Var = tuple[str, int]  # (signal name, component)
 EIG_TOL = 1e-12
@@ -174,6 +177,8 @@ class Barrier:
 
     def value(self, signals: dict[str, torch.Tensor]) -> torch.Tensor:
         """``b`` on signals ``name -> (..., d)``; differentiable."""
+        import torch  # here: parsing and checking a spec never needs torch (fast start)
+
         s = torch.stack([signals[n][..., i] for n, i in self.variables], dim=-1)
         Q = torch.as_tensor(self.Q, dtype=s.dtype, device=s.device)
         q = torch.as_tensor(self.q, dtype=s.dtype, device=s.device)
