@@ -6,13 +6,14 @@ Layout (``runs/<date>-<time>_<spec>_<robot>_s<seed>/``)::
     spec.stl         copy of the spec;  robot.yaml  copy of the descriptor
     state.json       the steps finished so far (what ``--resume`` continues from)
     data/            one ``run-NNNNN.npz`` per system run, written once, never rewritten
-    cycles/NNN/      model.pt, policy.pt, eval.json, ... per cycle
+    cycles/NNN/      model.pt, policy.pt, eval.json, ... per cycle (:class:`CycleDir` names them)
     metrics.jsonl    one JSON object per event, appended
     report.md        the per-cycle table
     plots/           PNG figures
 
 Every file is written to a temporary name in the same folder and renamed into place, so a kill
-at any moment leaves either the old file or the new one, never half of one.
+at any moment leaves either the old file or the new one, never half of one. Reading creates
+nothing: folders appear when the first file is written into them.
 """
 
 from __future__ import annotations
@@ -32,13 +33,14 @@ from typing import Any
 import numpy as np
 import yaml
 
-from stlctl.atomic import atomic_save_torch, atomic_write_bytes, atomic_write_text  # noqa: F401 - re-exported
+from stlctl.atomic import atomic_write_bytes, atomic_write_text
+from stlctl.errors import UserError
 
 FORMAT_VERSION = 1
 RUNS_DIR = Path("runs")
 
 
-class RunDirError(RuntimeError):
+class RunDirError(UserError):
     """A run directory is missing, incomplete, from another version, or not writable."""
 
 
@@ -69,6 +71,29 @@ def git_commit() -> str:
 
 def default_run_name(spec_name: str, robot_name: str, seed: int) -> str:
     return f"{datetime.now():%Y%m%d-%H%M%S}_{spec_name}_{robot_name}_s{seed}"
+
+
+@dataclass(frozen=True)
+class CycleDir:
+    """``cycles/NNN/``: the files of one cycle. Paths only; nothing is created by naming them."""
+
+    path: Path
+    k: int
+
+    model = property(lambda self: self.path / "model.pt", doc="the dynamics model's checkpoint")
+    policy = property(lambda self: self.path / "policy.pt", doc="the policy's checkpoint")
+    eval_json = property(lambda self: self.path / "eval.json", doc="the loop's evaluation of the cycle")
+    calibration = property(lambda self: self.path / "calibration.json", doc="the filter's per-row lambdas")
+    policy_curve = property(lambda self: self.path / "policy_curve.json", doc="policy improvement's curves")
+
+    @property
+    def trained(self) -> bool:
+        """Both the model and the policy of this cycle exist (it can be evaluated or deployed)."""
+        return self.model.exists() and self.policy.exists()
+
+    def read_eval(self) -> dict[str, Any] | None:
+        """The cycle's recorded evaluation (``eval.json``), or None before its eval step."""
+        return json.loads(self.eval_json.read_text()) if self.eval_json.exists() else None
 
 
 @dataclass
@@ -192,10 +217,21 @@ class RunDir:
             with np.load(p) as z:
                 yield z["states"], z["controls"], json.loads(str(z["meta"]))
 
-    def cycle_dir(self, k: int) -> Path:
-        d = self.path / "cycles" / f"{k:03d}"
-        d.mkdir(parents=True, exist_ok=True)
-        return d
+    # ------------------------------------------------------------ cycles, plots
+    def cycle(self, k: int) -> CycleDir:
+        return CycleDir(self.path / "cycles" / f"{k:03d}", k)
+
+    def cycles(self) -> list[CycleDir]:
+        """Every cycle folder present, in order."""
+        return [self.cycle(int(p.name)) for p in sorted((self.path / "cycles").glob("[0-9][0-9][0-9]"))]
+
+    def trained_cycles(self) -> list[int]:
+        """Cycles with both a model and a policy."""
+        return [c.k for c in self.cycles() if c.trained]
+
+    @property
+    def plots(self) -> Path:
+        return self.path / "plots"
 
 
 def _jsonable(x: Any) -> Any:

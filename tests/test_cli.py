@@ -126,3 +126,46 @@ def test_monitor_bad_traces(tmp_path: Path, csv: str, needle: str) -> None:
     assert r.exit_code == 1, r.output
     assert "Traceback" not in r.output
     assert needle in r.output
+
+
+def test_a_bug_prints_its_traceback_and_says_it_is_a_bug(monkeypatch: pytest.MonkeyPatch) -> None:
+    import stlctl.api.specs
+
+    def broken(*args: object, **kwargs: object) -> None:
+        raise RuntimeError("kaboom inside stlctl")
+
+    monkeypatch.setattr(stlctl.api.specs, "check_spec", broken)
+    r = run("check", EXAMPLES / "planar_reach.stl")
+    assert r.exit_code == 70, r.output
+    assert "Traceback" in r.output and "kaboom inside stlctl" in r.output
+    assert "bug in stlctl" in r.output and "/issues" in r.output
+
+
+@pytest.mark.parametrize("setting,needle", [
+    ("model.n_samples=10", "model.n_samples: this setting was removed"),
+    ("improve.seed=3", "improve.seed: this setting was removed"),
+    ("explore.distribution=cauchy", "explore.distribution: expected one of uniform, gaussian"),
+    ("explore.correlation=1.5", "explore.correlation: must be in [0, 1)"),
+    ("cbf.weights=[1, 2, 3]", "cbf.weights: expected 2 values"),
+    ("nonsense", "expected KEY=VALUE"),
+])
+def test_bad_settings_are_refused_before_any_work(tmp_path: Path, setting: str, needle: str) -> None:
+    run_dir = tmp_path / "run"
+    r = run("train", ROOT / "specs" / "point_mass_reach.stl", "--robot", "point_mass", "--run", run_dir,
+            "--set", setting)
+    assert r.exit_code == 1 and needle in r.output and "Traceback" not in r.output, r.output
+    assert not run_dir.exists()  # nothing was created, let alone trained
+
+
+def test_settings_lists_every_key_with_the_robots_values() -> None:
+    r = run("settings", "--robot", "firefighting", "--changed", "--json")
+    assert r.exit_code == 0, r.output
+    rows = {d["key"]: d for d in json.loads(r.output)}
+    assert rows["cycles"]["value"] == 4 and rows["cycles"]["default"] == 5
+    assert rows["cbf.weights"]["value"] == [1.0, 0.03, 1.0, 0.03, 1.0, 0.03] and rows["run_steps"]["value"] == 45
+    assert "model.lr" not in rows  # --changed: only what differs from the defaults
+    r = run("settings", "--json", "--set", "model.lr=0.01")
+    every = {d["key"]: d for d in json.loads(r.output)}
+    assert every["model.lr"]["value"] == 0.01 and every["model.lr"]["help"].startswith("Adam learning rate")
+    assert {"explore.amplitude", "cbf.n_z", "improve.n_rollouts", "eval_workers"} <= set(every)
+    assert not {"model.seed", "model.n_samples", "improve.seed"} & set(every)

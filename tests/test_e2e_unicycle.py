@@ -35,14 +35,15 @@ def test_train_then_eval_reach_avoid_on_the_unicycle(tmp_path: Path) -> None:
     assert res["cbf"]["unsafe_rate"] == 0.0, res
     assert res["system_runs"] == 40  # 40 random runs; the last cycle collects nothing
 
-    r = CliRunner().invoke(app, ["eval", str(run), "--episodes", "10", "--json"])
+    # evaluating the finished run again, from its directory alone, gives the recorded numbers
+    r = CliRunner().invoke(app, ["eval", str(run), "--json"])
     assert r.exit_code == 0, r.output
     doc = json.loads(r.output)
     assert set(doc) >= {"cbf", "no_cbf", "system_runs", "transitions"}
     for mode in ("cbf", "no_cbf"):
         assert set(doc[mode]) == {"success_rate", "unsafe_rate", "mean_robustness"}
-        assert 0.0 <= doc[mode]["success_rate"] <= 1.0
-    assert doc["cbf"]["unsafe_rate"] == 0.0
+        assert doc[mode] == {k: res[mode][k] for k in doc[mode]}
+    assert doc["system_runs"] == res["system_runs"] and doc["transitions"] == res["transitions"]
 
     shutil.copytree(run, tmp_path / "copy")  # two runs: the spread table appears
     r = CliRunner().invoke(app, ["report", str(run), str(tmp_path / "copy")])

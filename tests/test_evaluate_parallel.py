@@ -11,14 +11,16 @@ import numpy as np
 import pytest
 import torch
 
-from stlctl.cli_train import parse_sets
-from stlctl.evaluate import evaluate
 from stlctl.learn.model import DynamicsModel
-from stlctl.loop.collect import Exploration, run_episode
 from stlctl.loop.config import from_dict, resolve, to_dict
-from stlctl.loop.parallel import EvaluationWorkerError, episode_seeds, worker_count
+from stlctl.loop.controller import SafeController
+from stlctl.loop.episode import Exploration, run_episode
+from stlctl.loop.evaluate import evaluate
+from stlctl.loop.parallel import EvaluationWorkerError, worker_count
+from stlctl.loop.seeds import episode_seeds
 from stlctl.robots.descriptor import load_robot
-from stlctl.safety import CBFConfig, CBFFilter, model_callables
+from stlctl.safety import CBFConfig, CBFFilter
+from stlctl.settings import parse_sets
 from stlctl.spec import load_spec
 
 torch.set_num_threads(1)
@@ -34,7 +36,8 @@ def setup():
     spec = load_spec(ROOT / "specs" / "reach_avoid.stl", robot)
     system = robot.make_system()
     rng = np.random.default_rng(0)
-    eps = [run_episode(system, robot, system.sample_initial_state(rng), 10, Exploration(robot, rng)) for _ in range(3)]
+    eps = [run_episode(system, system.sample_initial_state(rng), 10, SafeController(Exploration(robot, rng)))
+           for _ in range(3)]
     system.close()
     X = torch.as_tensor(np.concatenate([e.states[:-1] for e in eps]), dtype=torch.float32)
     U = torch.as_tensor(np.concatenate([e.controls for e in eps]), dtype=torch.float32)
@@ -48,15 +51,17 @@ def setup():
 def run(setup, workers: int, make_filter=None) -> dict:
     robot, spec, model = setup
 
-    def calibrated_filter() -> CBFFilter:  # as Trainer.make_filter with a calibration (per-row lambdas)
-        dynamics, covariance = model_callables(model, n_z=10)
-        filt = CBFFilter(spec.barriers, robot, dynamics, covariance, CBFConfig())
+    def calibrated_filter() -> CBFFilter:  # as the loop's cycle_filter with a calibration (per-row lambdas)
+        filt = CBFFilter.from_model(spec.barriers, robot, model, CBFConfig(n_z=10))
         filt.set_row_lambdas(np.full(filt.R, 6.0))
         return filt
 
+    def agent(mode: str) -> SafeController:  # exploration noise through the filter: a controller with noise
+        return SafeController(Exploration(robot, np.random.default_rng(0), 1.0, 0.5),
+                              (make_filter or calibrated_filter)() if mode == "cbf" else None)
+
     ticks = []
-    res = evaluate(spec, robot, lambda: Exploration(robot, np.random.default_rng(0), 1.0, 0.5),
-                   make_filter or calibrated_filter, EPISODES, seed=11, progress=ticks.append, workers=workers)
+    res = evaluate(spec, robot, agent, EPISODES, seed=11, progress=ticks.append, workers=workers)
     assert sum(ticks) == 2 * EPISODES
     return res
 
@@ -64,10 +69,10 @@ def run(setup, workers: int, make_filter=None) -> dict:
 def test_worker_count_does_not_change_the_numbers(setup) -> None:
     one, two = run(setup, 1), run(setup, 2)
     for mode in ("cbf", "no_cbf"):
-        for key, value in one[mode].items():
+        for key, value in one.stats[mode].as_dict().items():
             if not key.endswith(("_ms_median", "_ms_p99")):  # wall-clock times differ
-                assert two[mode][key] == value, (mode, key)
-        for a, b in zip(one["_episodes"][mode], two["_episodes"][mode], strict=True):
+                assert two.stats[mode].as_dict()[key] == value, (mode, key)
+        for a, b in zip(one.episodes[mode], two.episodes[mode], strict=True):
             np.testing.assert_array_equal(a.states, b.states)
             np.testing.assert_array_equal(a.controls, b.controls)
             assert a.estop_step == b.estop_step and len(a.filter_infos) == len(b.filter_infos)
@@ -76,9 +81,9 @@ def test_worker_count_does_not_change_the_numbers(setup) -> None:
                     if not key.endswith("_ms"):
                         np.testing.assert_array_equal(ib[key], value, err_msg=key)
     # the masks mattered (sigma > 0 where rows were active) and the filter changed some runs
-    sig = np.concatenate([np.nan_to_num(i["sigma"]) for e in one["_episodes"]["cbf"] for i in e.filter_infos])
+    sig = np.concatenate([np.nan_to_num(i["sigma"]) for e in one.episodes["cbf"] for i in e.filter_infos])
     assert sig.max() > 0
-    assert any(i["modified"] for e in one["_episodes"]["cbf"] for i in e.filter_infos)
+    assert any(i["modified"] for e in one.episodes["cbf"] for i in e.filter_infos)
     assert not mp.active_children()
 
 

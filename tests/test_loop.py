@@ -11,9 +11,12 @@ import torch
 from typer.testing import CliRunner
 
 from stlctl.cli import app
-from stlctl.loop.collect import Exploration, run_episode
 from stlctl.loop.config import resolve, to_dict
-from stlctl.loop.cycles import Trainer
+from stlctl.loop.context import RunContext
+from stlctl.loop.controller import SafeController, cycle_filter
+from stlctl.loop.episode import Exploration, emergency_stop, run_episode
+from stlctl.loop.plan import Step, advance, pending, plan, run_step
+from stlctl.loop.rundata import RunData
 from stlctl.robots.descriptor import load_robot
 from stlctl.runs import FORMAT_VERSION, RunDir, RunDirError
 from stlctl.spec import load_spec
@@ -27,12 +30,18 @@ TINY = {"n_init_runs": 6, "runs_per_cycle": 2, "eval_episodes": 4, "cycles": 2,
 runner = CliRunner()
 
 
-def make_trainer(path: Path, overrides: dict | None = None) -> Trainer:
+def make_ctx(path: Path, overrides: dict | None = None) -> RunContext:
     robot = load_robot("point_mass")
     spec = load_spec(SPEC, robot)
     cfg = resolve({**TINY, **(overrides or {})})
     run = RunDir.create(path, {"train": to_dict(cfg)}, SPEC, robot.path)
-    return Trainer(run, spec, robot, cfg, log=lambda s: None)
+    return RunContext(run, spec, robot, cfg)
+
+
+def test_plan_orders_the_steps_and_skips_the_last_collection() -> None:
+    names = [s.name for s in plan(3)]
+    assert names == ["init:0", "model:1", "policy:1", "collect:1", "eval:1", "model:2", "policy:2", "collect:2",
+                     "eval:2", "model:3", "policy:3", "eval:3"]
 
 
 def test_exploration_statistics() -> None:
@@ -61,7 +70,8 @@ def test_emergency_stop_ends_a_run_at_the_barrier() -> None:
         def __call__(self, x: np.ndarray, t: int) -> np.ndarray:
             return np.array([1.0, 0.0])
 
-    ep = run_episode(system, robot, np.array([-1.0, 0.0, 0.0, 0.0]), spec.horizon, Push(), spec.barriers)
+    ep = run_episode(system, np.array([-1.0, 0.0, 0.0, 0.0]), spec.horizon, SafeController(Push()),
+                     emergency_stop(spec.barriers, robot))
     assert ep.estopped and ep.estop_step < spec.horizon
     assert len(ep.states) == ep.estop_step + 1 == len(ep.controls) + 1
     last = ep.states[-1]
@@ -71,67 +81,73 @@ def test_emergency_stop_ends_a_run_at_the_barrier() -> None:
 
 @pytest.mark.slow
 def test_train_small_run_writes_a_complete_run_directory(tmp_path: Path) -> None:
-    tr = make_trainer(tmp_path / "run")
-    tr.train()
-    run = tr.run
-    assert run.state()["done"] == [f"{s}:{k}" for s, k in tr.plan()]
-    assert len(run.data_files()) == 6 + 2  # the last cycle collects nothing: no model would use it
-    res = json.loads((run.cycle_dir(1) / "eval.json").read_text())
+    ctx = make_ctx(tmp_path / "run")
+    ran = advance(ctx)
+    run = ctx.run
+    assert run.state()["done"] == [s.name for s in plan(2)] == [s.name for s in ran] and not pending(ctx)
+    data = RunData.read(run)
+    assert len(data.runs) == 6 + 2 and len(data.of("collect", 1)) == 2
+    assert not data.of("collect", 2)  # the last cycle collects nothing: no model would use it
+    res = json.loads(run.cycle(1).eval_json.read_text())
     for mode in ("cbf", "no_cbf"):
-        assert 0.0 <= res[mode]["success_rate"] <= 1.0 and 0.0 <= res[mode]["unsafe_rate"] <= 1.0
-    assert res["system_runs"] == 8 and res["transitions"] > 0
-    last = json.loads((run.cycle_dir(2) / "eval.json").read_text())
-    assert last["system_runs"] == 8 and not (run.cycle_dir(2) / "collect").exists()
+        m = res[mode]
+        assert m["episodes"] == 4 and 0 <= m["estops"] <= 4
+        # a success is a run without a stop that satisfies task and safety: never also unsafe
+        assert m["success_rate"] + m["unsafe_rate"] <= 1.0 and m["unsafe_rate"] >= m["estops"] / 4
+        assert (4 * m["success_rate"]).is_integer() and (4 * m["unsafe_rate"]).is_integer()
+    assert res["system_runs"] == 8 and res["transitions"] == data.n_transitions  # evaluated after collect:1
+    last = json.loads(run.cycle(2).eval_json.read_text())
+    assert last["system_runs"] == 8 and last["transitions"] == data.n_transitions
     assert (run.path / "plots" / "cycle001_cbf.png").exists()
     events = [m["event"] for m in run.metrics()]
     assert {"init_data", "model", "policy", "eval"} <= set(events)
-    state = torch.load(run.cycle_dir(1) / "policy.pt", weights_only=True)
+    state = torch.load(run.cycle(1).policy, weights_only=True)
     assert "state_dict" in state and state["versions"]["torch"] == torch.__version__
     cfg = run.config()
     assert cfg["format_version"] == FORMAT_VERSION and "torch" in cfg["versions"]
     # cycle 2's filter: per-row lambdas from model 1's errors on the runs policy 1 collected
-    cal = json.loads((run.cycle_dir(2) / "calibration.json").read_text())
-    assert not (run.cycle_dir(1) / "calibration.json").exists()
-    assert len(cal["lam_rows"]) == len(tr.spec.barriers) > 0 and min(cal["lam_rows"]) >= tr.cfg.cbf.lam
-    assert cal["transitions"] == sum(len(u) for _, u, m in run.iter_runs() if m["phase"] == "collect")
-    filt = tr.make_filter(tr.load_model(2), 2, "eval")
+    cal = json.loads(run.cycle(2).calibration.read_text())
+    assert not run.cycle(1).calibration.exists()
+    assert len(cal["lam_rows"]) == len(ctx.spec.barriers) > 0 and min(cal["lam_rows"]) >= ctx.cfg.cbf.lam
+    assert cal["transitions"] == sum(len(r.controls) for r in data.of("collect"))
+    filt = cycle_filter(ctx, ctx.load_model(2), 2)
     np.testing.assert_array_equal(filt.lam_rows, cal["lam_rows"])
+    assert SafeController.from_run(run.path).filter.lam_rows.tolist() == cal["lam_rows"]  # the last cycle's
 
 
 def test_held_out_split_is_stable_as_data_grow(tmp_path: Path) -> None:
-    tr = make_trainer(tmp_path / "run")
-    tr.step_init()
-    before = tr.val_mask()
-    assert before.dtype == torch.bool and len(before) == len(tr.transitions())
+    ctx = make_ctx(tmp_path / "run")
+    run_step(ctx, Step("init", 0))
+    frac = ctx.cfg.model.val_fraction
+    data = RunData.read(ctx.run)
+    before = data.held_out(ctx.seeds, frac)
+    assert before.dtype == torch.bool and len(before) == len(data.transitions())
     assert 0 < int(before.sum()) < len(before)  # about val_fraction of the transitions
-    states, controls, _ = next(iter(tr.run.iter_runs()))
-    tr.run.append_run(states, controls, phase="collect", cycle=1, index=0, estop_step=None)
-    after = tr.val_mask()
+    first = data.runs[0]
+    controls = first.controls
+    ctx.run.append_run(first.states, controls, phase="collect", cycle=1, index=0, estop_step=None)
+    after = RunData.read(ctx.run).held_out(ctx.seeds, frac)
     assert torch.equal(after[: len(before)], before)  # no transition changed sides
     assert len(after) == len(before) + len(controls)
 
 
 @pytest.mark.slow
 def test_same_seed_same_numbers_and_resume_matches(tmp_path: Path) -> None:
-    a = make_trainer(tmp_path / "a")
-    a.train()
-    b = make_trainer(tmp_path / "b")
+    a = make_ctx(tmp_path / "a")
+    advance(a)
+    b = make_ctx(tmp_path / "b")
     # interrupt b after the policy step, then continue with fresh objects (as --resume does)
-    for step, k in b.plan():
-        if step == "collect":
-            break
-        getattr(b, f"step_{step}")(*([] if step == "init" else [k]))
-        b.run.mark_done(f"{step}:{k}")
-    robot = load_robot(b.run.path / "robot.yaml")
-    resumed = Trainer(RunDir.open(b.run.path), load_spec(b.run.path / "spec.stl", robot), robot, b.cfg)
-    resumed.train()
-    ea = json.loads((a.run.cycle_dir(2) / "eval.json").read_text())
-    eb = json.loads((b.run.cycle_dir(2) / "eval.json").read_text())
+    assert [s.kind for s in advance(b, count=3)] == ["init", "model", "policy"]
+    resumed = RunContext.open(b.run.path)
+    assert resumed.cfg == b.cfg and pending(resumed)[0] == Step("collect", 1)
+    advance(resumed)
+    ea = json.loads(a.run.cycle(2).eval_json.read_text())
+    eb = json.loads(b.run.cycle(2).eval_json.read_text())
     for mode in ("cbf", "no_cbf"):
         for key in ("success_rate", "unsafe_rate", "mean_robustness"):
             assert ea[mode][key] == eb[mode][key]
-    pa = torch.load(a.run.cycle_dir(2) / "policy.pt", weights_only=True)["state_dict"]
-    pb = torch.load(b.run.cycle_dir(2) / "policy.pt", weights_only=True)["state_dict"]
+    pa = torch.load(a.run.cycle(2).policy, weights_only=True)["state_dict"]
+    pb = torch.load(b.run.cycle(2).policy, weights_only=True)["state_dict"]
     assert all(torch.equal(pa[k], pb[k]) for k in pa)
     for (sa, _, _), (sb, _, _) in zip(a.run.iter_runs(), b.run.iter_runs(), strict=True):
         np.testing.assert_array_equal(sa, sb)
@@ -144,13 +160,16 @@ def test_run_directory_errors(tmp_path: Path) -> None:
     (tmp_path / "half" / "config.yaml").write_text("format_version: 1\n")
     with pytest.raises(RunDirError, match="incomplete"):
         RunDir.open(tmp_path / "half")
-    tr = make_trainer(tmp_path / "old")
-    cfg = (tr.run.path / "config.yaml").read_text().replace(f"format_version: {FORMAT_VERSION}", "format_version: 0")
-    (tr.run.path / "config.yaml").write_text(cfg)
+    ctx = make_ctx(tmp_path / "old")
+    cfg = (ctx.run.path / "config.yaml").read_text().replace(f"format_version: {FORMAT_VERSION}", "format_version: 0")
+    (ctx.run.path / "config.yaml").write_text(cfg)
     with pytest.raises(RunDirError, match="format 0"):
-        RunDir.open(tr.run.path)
+        RunDir.open(ctx.run.path)
     with pytest.raises(RunDirError, match="already exists"):
-        make_trainer(tmp_path / "old")
+        make_ctx(tmp_path / "old")
+    # naming a cycle's files, and asking for them, creates nothing
+    c = ctx.run.cycle(3)
+    assert not c.trained and c.read_eval() is None and ctx.run.cycles() == [] and not c.path.exists()
 
 
 def test_cli_errors_for_runs(tmp_path: Path) -> None:
@@ -165,20 +184,26 @@ def test_cli_errors_for_runs(tmp_path: Path) -> None:
     assert r.exit_code == 1 and "cannot write" in r.output and "Traceback" not in r.output
 
 
-def test_model_nan_stops_with_message(tmp_path: Path) -> None:
-    tr = make_trainer(tmp_path / "nan")
-    tr.step_init()
-    tr.run.mark_done("init:0")
-    p = tr.run.data_files()[0]
-    with np.load(p) as z:
-        states, controls = z["states"].copy(), z["controls"]
+def test_corrupt_data_is_named_and_writes_no_model(tmp_path: Path) -> None:
+    ctx = make_ctx(tmp_path / "nan")
+    advance(ctx, ("init",), 1)
+    first = RunData.read(ctx.run).runs[0]
+    states = first.states.copy()
     states[1, 0] = np.inf  # a corrupt sample: training must stop cleanly, not write a NaN model
-    tr.run.append_run(states, controls, phase="init", cycle=0, index=99)
-    from stlctl.learn.model import ModelDivergedError
+    bad = ctx.run.append_run(states, first.controls, phase="init", cycle=0, index=99)
+    with pytest.raises(RunDirError, match=f"{bad.name} holds NaN or inf"):
+        advance(ctx, ("model",), 1)
+    assert not ctx.run.cycle(1).model.exists() and not ctx.run.is_done("model:1")
 
-    with pytest.raises((ModelDivergedError, ValueError)):
-        tr.step_model(1)
-    assert not (tr.run.cycle_dir(1) / "model.pt").exists()
+
+def test_model_divergence_is_a_user_error_and_keeps_the_last_checkpoint(tmp_path: Path) -> None:
+    from stlctl.loop.steps import TrainingDivergedError
+
+    ctx = make_ctx(tmp_path / "diverge", {"model": {"lr": 1e12, "max_epochs": 20}})
+    advance(ctx, ("init",), 1)
+    with pytest.raises(TrainingDivergedError, match="(?s)diverged.*fix the settings"):
+        advance(ctx, ("model",), 1)
+    assert not ctx.run.cycle(1).model.exists() and pending(ctx)[0] == Step("model", 1)
 
 
 def test_step_commands_one_at_a_time(tmp_path: Path) -> None:
@@ -201,5 +226,16 @@ def test_step_commands_one_at_a_time(tmp_path: Path) -> None:
     assert r.exit_code == 0, r.output
     doc = json.loads(r.output)
     assert doc["system_runs"] == 6 and doc["cycle"] == 1
+    assert (run / "cycles" / "001" / "eval.json").exists()  # the run's next step: recorded as eval:1
     r = runner.invoke(app, ["eval", str(run), "--episodes", "3", "--json", "--workers", "1"])
     assert r.exit_code == 0 and json.loads(r.output) == doc, r.output  # the worker count changes nothing
+    # the same commands carry the run through cycle 2 (which collects nothing: it is the last)
+    assert runner.invoke(app, ["train-model", str(run)]).exit_code == 0
+    r = runner.invoke(app, ["collect", str(SPEC), "--run", str(run)])
+    assert r.exit_code == 1 and "next step" in r.output and "policy" in r.output
+    assert runner.invoke(app, ["train-policy", str(run)]).exit_code == 0
+    r = runner.invoke(app, ["eval", str(run)])
+    assert r.exit_code == 0 and "recorded as step eval:2" in r.output, r.output
+    state = json.loads((run / "state.json").read_text())["done"]
+    assert state == ["init:0", "model:1", "policy:1", "collect:1", "eval:1", "model:2", "policy:2", "eval:2"]
+    assert runner.invoke(app, ["train-model", str(run)]).output.strip().endswith("done: nothing left")

@@ -3,7 +3,7 @@
 >>> from stlctl.learn import DynamicsModel, LSTMPolicy, improve_policy, train_model
 """
 
-from stlctl.learn.config import ImproveConfig, ModelConfig, PolicyConfig, field_help, with_overrides
+from stlctl.learn.config import ImproveConfig, ModelConfig, PolicyConfig
 from stlctl.learn.improve import improve_policy, pool_sampler, rollout, uniform_sampler
 from stlctl.learn.model import (
     DynamicsModel,
@@ -16,6 +16,6 @@ from stlctl.learn.policy import FastPolicy, LSTMPolicy
 
 __all__ = [
     "DynamicsModel", "FastPolicy", "ImproveConfig", "LSTMPolicy", "ModelConfig", "ModelDivergedError",
-    "PolicyConfig", "Transitions", "field_help", "improve_policy", "pool_sampler", "renormalise_sincos",
-    "rollout", "train_model", "uniform_sampler", "with_overrides",
+    "PolicyConfig", "Transitions", "improve_policy", "pool_sampler", "renormalise_sincos",
+    "rollout", "train_model", "uniform_sampler",
 ]

@@ -2,16 +2,16 @@
 
 Evaluating a cycle (100 starts x 2 modes) is a large share of a run, and the training itself is
 single-threaded, so the other cores idle meanwhile. Episodes are independent: each worker process
-builds its own system, controller and filter and runs a contiguous chunk of the episode indices in
-both modes, sending every finished :class:`~stlctl.loop.collect.Episode` back over a pipe.
+builds its own system and agents and runs a contiguous chunk of the episode indices in every
+mode, sending every finished :class:`~stlctl.loop.episode.Episode` back over a pipe.
 
 Workers are *forked* so the factories (closures over a model and a policy) need no pickling: the
 job is left in a module variable just before forking and each child reads its copy. Where fork
 is unavailable (or this process may not have children) the episodes run in this process.
 
-Determinism: before each episode the controller and the filter are reseeded (their ``reseed``
-method, if they have one) from ``(seed, index, mode)`` alone, so an episode's result is the same
-whichever process runs it and whatever ran before it there.
+Determinism: before each episode the agent is reseeded (``reseed(controller seed, filter seed)``,
+if it has that method) from ``(seed, index, mode)`` alone (:func:`stlctl.loop.seeds.episode_seeds`),
+so an episode's result is the same whichever process runs it and whatever ran before it there.
 """
 
 from __future__ import annotations
@@ -28,12 +28,12 @@ from typing import Any
 import numpy as np
 import torch
 
-from stlctl.loop.collect import Controller, Episode, SafetyFilter, run_episode
+from stlctl.loop.episode import Agent, Episode, emergency_stop, run_episode
+from stlctl.loop.seeds import episode_seeds
 from stlctl.robots.descriptor import RobotSpec
 from stlctl.robots.system import System
 from stlctl.spec import Spec
 
-MODE_IDS = {"cbf": 0, "no_cbf": 1}
 MAX_AUTO_WORKERS = 4  # beyond this the fork and per-worker setup (filter, solver) outweigh the gain
 
 
@@ -47,20 +47,14 @@ class EvalJob:
 
     spec: Spec
     robot: RobotSpec
-    make_controller: Callable[[], Controller]
-    modes: list[tuple[str, Callable[[], SafetyFilter] | None]]  # (mode, filter factory or None)
+    make_agent: Callable[[str], Agent]  # mode -> a fresh agent (cbf: through the filter)
+    modes: list[str]
     x0s: list[np.ndarray]
     seed: int
     emergency_stop: bool
 
 
 _JOB: EvalJob | None = None  # set by the parent only while it forks workers
-
-
-def episode_seeds(seed: int, index: int, mode: str) -> tuple[int, int]:
-    """``(controller seed, filter seed)`` of episode ``index`` in ``mode``: from these three alone."""
-    a, b = np.random.SeedSequence([int(seed), int(index), MODE_IDS[mode]]).generate_state(2)
-    return int(a), int(b)
 
 
 def usable_cpus() -> int:
@@ -83,30 +77,23 @@ def can_fork() -> bool:
     return "fork" in mp.get_all_start_methods() and not mp.current_process().daemon
 
 
-def _reseed(obj: object, seed: int) -> None:
-    hook = getattr(obj, "reseed", None)
-    if callable(hook):
-        hook(seed)
-
-
 def run_chunk(job: EvalJob, system: System, lo: int, hi: int, emit: Callable[[str, int, Episode], None]) -> None:
     """Episodes ``lo..hi-1`` in every mode on ``system``, each passed to ``emit(mode, index, episode)``."""
-    for mode, make_filter in job.modes:
-        ctrl = job.make_controller()
-        filt = make_filter() if make_filter is not None else None
+    stop = emergency_stop(job.spec.barriers, job.robot, job.emergency_stop)
+    for mode in job.modes:
+        agent = job.make_agent(mode)
+        reseed = getattr(agent, "reseed", None)
         for i in range(lo, hi):
-            c_seed, f_seed = episode_seeds(job.seed, i, mode)
-            _reseed(ctrl, c_seed)
-            _reseed(filt, f_seed)
-            emit(mode, i, run_episode(system, job.robot, job.x0s[i], job.spec.horizon, ctrl, job.spec.barriers,
-                                      filt, job.emergency_stop))
+            if callable(reseed):
+                reseed(*episode_seeds(job.seed, i, mode))
+            emit(mode, i, run_episode(system, job.x0s[i], job.spec.horizon, agent, stop))
 
 
 def run_episodes(job: EvalJob, workers: int = 1,
                  progress: Callable[[int], None] | None = None) -> dict[str, list[Episode]]:
     """Every episode of ``job`` by mode, in index order; ``progress(1)`` per finished episode."""
     n = len(job.x0s)
-    runs: dict[str, list[Any]] = {mode: [None] * n for mode, _ in job.modes}
+    runs: dict[str, list[Any]] = {mode: [None] * n for mode in job.modes}
 
     def store(mode: str, i: int, ep: Episode) -> None:
         runs[mode][i] = ep

@@ -2,38 +2,36 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
-from typing import Any
 
-from stlctl.runs import RunDir, atomic_write_text
+from stlctl.atomic import atomic_write_text
+from stlctl.loop.evaluate import CycleEval, ModeStats
+from stlctl.runs import RunDir
 
 HEADER = ("| cycle | w/ CBF success | w/ CBF unsafe | w/ CBF mean rho | w/o CBF success | w/o CBF unsafe "
           "| w/o CBF mean rho | predicted success | system runs | transitions |")
 
 
-def cycle_rows(run: RunDir) -> list[dict[str, Any]]:
-    rows = []
-    for d in sorted((run.path / "cycles").glob("[0-9][0-9][0-9]")):
-        p = d / "eval.json"
-        if p.exists():
-            rows.append(json.loads(p.read_text()))
-    return rows
+def cycle_rows(run: RunDir) -> list[CycleEval]:
+    """The recorded evaluation of every evaluated cycle, in order."""
+    return [CycleEval.from_dict(d) for d in (c.read_eval() for c in run.cycles()) if d is not None]
 
 
 def _pct(x: float | None) -> str:
     return "-" if x is None else f"{100 * x:.0f}%"
 
 
-def table_markdown(rows: list[dict[str, Any]]) -> str:
+def _mode_cells(m: ModeStats | None) -> str:
+    if m is None:
+        return "- | - | +nan"
+    return f"{_pct(m.success_rate)} | {_pct(m.unsafe_rate)} | {m.mean_robustness:+.4f}"
+
+
+def table_markdown(rows: list[CycleEval]) -> str:
     lines = [HEADER, "|" + "---|" * (HEADER.count("|") - 1)]
     for r in rows:
-        c, n = r.get("cbf", {}), r.get("no_cbf", {})
-        lines.append(
-            f"| {r['cycle']} | {_pct(c.get('success_rate'))} | {_pct(c.get('unsafe_rate'))} | "
-            f"{c.get('mean_robustness', float('nan')):+.4f} | {_pct(n.get('success_rate'))} | "
-            f"{_pct(n.get('unsafe_rate'))} | {n.get('mean_robustness', float('nan')):+.4f} | "
-            f"{_pct(r.get('predicted_success'))} | {r.get('system_runs', '-')} | {r.get('transitions', '-')} |")
+        lines.append(f"| {r.cycle} | {_mode_cells(r.modes.get('cbf'))} | {_mode_cells(r.modes.get('no_cbf'))} | "
+                     f"{_pct(r.predicted_success)} | {r.system_runs} | {r.transitions} |")
     return "\n".join(lines)
 
 
@@ -42,31 +40,31 @@ def write_report(run: RunDir, title: str, timings: dict[str, float] | None = Non
     parts = [f"# {title}", "", "Evaluation after each cycle on random initial states (classical robustness).", "",
              table_markdown(rows), ""]
     if rows:
-        last = rows[-1].get("cbf", {})
-        parts += [f"Per-step execution (last cycle, with filter): policy {last.get('policy_ms_median', 0):.3f} ms "
-                  f"median; filter {last.get('filter_ms_median', 0):.3f} ms median, "
-                  f"{last.get('filter_ms_p99', 0):.3f} ms p99; infeasible filter steps "
-                  f"{last.get('infeasible_steps', 0)}.", ""]
+        last = rows[-1].modes.get("cbf") or ModeStats(0.0, 0.0, 0.0, 0, 0)
+        parts += [f"Per-step execution (last cycle, with filter): policy {last.policy_ms_median:.3f} ms "
+                  f"median; filter {last.filter_ms_median:.3f} ms median, "
+                  f"{last.filter_ms_p99:.3f} ms p99; infeasible filter steps "
+                  f"{last.infeasible_steps}.", ""]
     if timings:
         parts += ["Wall time per phase: " + ", ".join(f"{k} {v:.1f} s" for k, v in timings.items()), ""]
-    plots = sorted((run.path / "plots").glob("*.png"))
+    plots = sorted(run.plots.glob("*.png"))
     parts += [f"![{p.stem}](plots/{p.name})" for p in plots]
     path = run.path / "report.md"
     atomic_write_text(path, "\n".join(parts) + "\n")
     return path
 
 
-def spread_markdown(runs: list[list[dict[str, Any]]]) -> str:
+def spread_markdown(runs: list[list[CycleEval]]) -> str:
     """Per cycle: mean (min-max) across runs of success, unsafe and mean robustness, both modes."""
     head = ("| cycle | runs | w/ CBF success | w/ CBF unsafe | w/ CBF mean rho | w/o CBF success | w/o CBF unsafe "
             "| w/o CBF mean rho | system runs |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
-    cycles = sorted({r["cycle"] for rs in runs for r in rs})
+    cycles = sorted({r.cycle for rs in runs for r in rs})
     for c in cycles:
-        rows = [r for rs in runs for r in rs if r["cycle"] == c]
+        rows = [r for rs in runs for r in rs if r.cycle == c]
 
-        def agg(mode: str, key: str, pct: bool, rows: list[dict[str, Any]] = rows) -> str:
-            vals = [r[mode][key] for r in rows if mode in r]
+        def agg(mode: str, key: str, pct: bool, rows: list[CycleEval] = rows) -> str:
+            vals = [getattr(r.modes[mode], key) for r in rows if mode in r.modes]
             if not vals:
                 return "-"
             lo, hi, mean = min(vals), max(vals), sum(vals) / len(vals)
@@ -74,7 +72,7 @@ def spread_markdown(runs: list[list[dict[str, Any]]]) -> str:
                 return f"{100 * mean:.0f}% ({100 * lo:.0f}-{100 * hi:.0f})"
             return f"{mean:+.4f} ({lo:+.3f}..{hi:+.3f})"
 
-        sr = [r.get("system_runs", 0) for r in rows]
+        sr = [r.system_runs for r in rows]
         lines.append(f"| {c} | {len(rows)} | {agg('cbf', 'success_rate', True)} | {agg('cbf', 'unsafe_rate', True)} | "
                      f"{agg('cbf', 'mean_robustness', False)} | {agg('no_cbf', 'success_rate', True)} | "
                      f"{agg('no_cbf', 'unsafe_rate', True)} | {agg('no_cbf', 'mean_robustness', False)} | "
@@ -91,8 +89,8 @@ def phase_line(run: RunDir) -> str:
     total = sum(secs.values())
     text = "wall time: " + ", ".join(f"{k} {v:.0f} s" for k, v in secs.items()) + f"; total {total / 60:.1f} min"
     rows = cycle_rows(run)
-    if rows and "cbf" in rows[-1]:
-        c = rows[-1]["cbf"]
-        text += (f". Per step (last cycle, with filter): policy {c['policy_ms_median']:.3f} ms median; filter "
-                 f"{c['filter_ms_median']:.3f} ms median, {c['filter_ms_p99']:.3f} ms p99")
+    if rows and "cbf" in rows[-1].modes:
+        c = rows[-1].modes["cbf"]
+        text += (f". Per step (last cycle, with filter): policy {c.policy_ms_median:.3f} ms median; filter "
+                 f"{c.filter_ms_median:.3f} ms median, {c.filter_ms_p99:.3f} ms p99")
     return text

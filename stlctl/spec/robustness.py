@@ -35,6 +35,7 @@ from collections.abc import Mapping
 
 from torch import Tensor, nn
 
+from stlctl.errors import UserError
 from stlctl.spec import ast
 from stlctl.spec.operators import Atom, Constant, ImpliesNode, NAry, Node, NotNode, UntilNode, Window
 from stlctl.spec.predicates import Const, Env, compile_predicate, compile_region
@@ -44,7 +45,7 @@ from stlctl.spec.semantics import make_semantics
 TRUE_VALUE = 1e6  # robustness of `true`; `false` is -TRUE_VALUE
 
 
-class HorizonError(ValueError):
+class HorizonError(UserError, ValueError):
     """The signals are shorter than the formula's horizon needs (``hrz + 1`` samples).
 
     ``HorizonError(message)`` like any ValueError; :meth:`too_short` builds the standard message and
@@ -64,7 +65,7 @@ class HorizonError(ValueError):
             f"samples; got {given} samples{which}", horizon=horizon, given=given)
 
 
-class MissingSignalError(KeyError):
+class MissingSignalError(UserError, KeyError):
     """The formula reads a signal that the given dict does not have."""
 
     def __init__(self, name: str, given: list[str]) -> None:

@@ -1,9 +1,10 @@
-"""Running the real (simulated) system: Alg. 1's data collection, and evaluation episodes.
+"""Running the real (simulated) system: one episode of an agent from an initial state.
 
-An episode starts at ``x0`` and applies, at each step ``t``, a control from a *controller*
-(exploration noise, or the policy), optionally passed through the CBF filter. It ends after
-``steps`` controls, or at an emergency stop: some safety barrier active at ``t`` is ``<= 0`` on
-the real state (Alg. 1, line "if min(b) <= 0: break"). Every transition is kept.
+An episode starts at ``x0`` and applies, at each step, the control of an *agent*
+(:class:`Agent`: exploration noise, or the policy through the CBF filter, see
+:class:`stlctl.loop.controller.SafeController`). It ends after ``steps`` controls, or at an
+emergency stop: some safety barrier required at ``t`` is ``<= 0`` on the real state (Alg. 1,
+"if min(b) <= 0: break"; :meth:`stlctl.safety.BarrierRows.stops`). Every transition is kept.
 """
 
 from __future__ import annotations
@@ -13,21 +14,32 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
-import torch
 
 from stlctl.robots.descriptor import RobotSpec
 from stlctl.robots.system import System
+from stlctl.safety import BarrierRows
 from stlctl.spec import Barrier
 
+Stop = Callable[[np.ndarray, int], bool]  # (state, step) -> end the run here
 
-class Controller(Protocol):
+
+class Nominal(Protocol):
+    """A nominal controller: exploration noise or the policy (``reseed`` optional)."""
+
     def reset(self) -> None: ...
 
     def __call__(self, x: np.ndarray, t: int) -> np.ndarray: ...
 
 
-class SafetyFilter(Protocol):
-    def certify(self, x: np.ndarray, u_nom: np.ndarray, t: int) -> tuple[np.ndarray, dict[str, Any]]: ...
+class Agent(Protocol):
+    """What an episode runs: ``reset()`` per run, ``act(x) -> u`` per step, then ``last_info``
+    (``policy_ms``, and ``filter``: the safety filter's info of that step, if it ran)."""
+
+    last_info: dict[str, Any]
+
+    def reset(self) -> None: ...
+
+    def act(self, x: np.ndarray) -> np.ndarray: ...
 
 
 @dataclass
@@ -92,52 +104,35 @@ class Exploration:
         return np.clip(self.mid + self.amp * self.half * w, self.low, self.high)
 
 
-def barrier_values(barriers: tuple[Barrier, ...], robot: RobotSpec, x: np.ndarray, t: int) -> np.ndarray:
-    """``b_j(x)`` of the barriers active at step ``t`` (empty if none)."""
-    active = [b for b in barriers if b.a <= t <= b.b]
-    if not active:
-        return np.zeros(0)
-    with torch.no_grad():
-        xs = torch.as_tensor(np.asarray(x, dtype=np.float64))[None]
-        needed = {n for b in active for n, _ in b.variables}
-        sig = {n: robot.signals[n].fn(xs) for n in needed}
-        return np.array([float(b.value(sig)[0]) for b in active])
+def emergency_stop(barriers: tuple[Barrier, ...], robot: RobotSpec, enabled: bool = True) -> Stop | None:
+    """The emergency stop of a run on these barriers, or None (disabled, or no barriers)."""
+    if not enabled or not barriers:
+        return None
+    return BarrierRows(barriers, robot).stops
 
 
-def run_episode(system: System, robot: RobotSpec, x0: np.ndarray, steps: int, controller: Controller,
-                barriers: tuple[Barrier, ...] = (), safety_filter: SafetyFilter | None = None,
-                emergency_stop: bool = True, clock: Callable[[], float] | None = None) -> Episode:
+def run_episode(system: System, x0: np.ndarray, steps: int, agent: Agent, stop: Stop | None = None) -> Episode:
     """One run of the system from ``x0`` for ``steps`` controls (fewer on an emergency stop)."""
-    import time
-
-    clock = clock or time.perf_counter
     x = system.reset(np.asarray(x0, dtype=np.float64))
-    controller.reset()
+    agent.reset()
     states, controls = [x], []
     ep = Episode(np.empty(0), np.empty(0))
     for t in range(steps):
-        if emergency_stop and barriers:
-            vals = barrier_values(barriers, robot, x, t)
-            if vals.size and vals.min() <= 0.0:
-                ep.estop_step = t
-                break
-        t0 = clock()
-        u = controller(x, t)
-        ep.policy_ms.append((clock() - t0) * 1e3)
-        if safety_filter is not None:
-            u_safe, info = safety_filter.certify(x, u, t)
-            info = {**info, "correction": float(np.linalg.norm(np.asarray(u_safe) - np.asarray(u)))}
-            ep.filter_infos.append(info)
-            u = u_safe
+        if stop is not None and stop(x, t):
+            ep.estop_step = t
+            break
+        u = agent.act(x)
+        info = agent.last_info
+        ep.policy_ms.append(info.get("policy_ms", 0.0))
+        if "filter" in info:
+            ep.filter_infos.append(info["filter"])
         u = system.clip(u)
         x = system.step(u)
         states.append(x)
         controls.append(u)
     else:
-        if emergency_stop and barriers:  # the last state counts too
-            vals = barrier_values(barriers, robot, x, steps)
-            if vals.size and vals.min() <= 0.0:
-                ep.estop_step = steps
+        if stop is not None and stop(x, steps):  # the last state counts too
+            ep.estop_step = steps
     ep.states = np.asarray(states)
-    ep.controls = np.asarray(controls).reshape(len(controls), robot.n_control)
+    ep.controls = np.asarray(controls).reshape(len(controls), system.robot.n_control)
     return ep

@@ -7,7 +7,7 @@ signals in their plane; 3-D signals as two projections (x-y from above, y-z from
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
@@ -17,9 +17,14 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from matplotlib.patches import Circle, Rectangle  # noqa: E402
 
+from stlctl.loop.episode import Episode  # noqa: E402
+from stlctl.loop.evaluate import CycleEval, robustness_of  # noqa: E402
 from stlctl.robots.descriptor import RobotSpec  # noqa: E402
 from stlctl.spec import Spec  # noqa: E402
 from stlctl.spec.ast import Ball, Box, InRegion, Signal, children  # noqa: E402
+
+if TYPE_CHECKING:
+    from stlctl.loop.context import RunContext
 
 COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
 
@@ -79,25 +84,21 @@ def plot_trajectories(spec: Spec, robot: RobotSpec, states: np.ndarray, ok: np.n
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(alpha=0.3)
     fig.suptitle(title or f"{spec.name} on {robot.name}: green = satisfied, red = not")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
-def plot_cycles(rows: list[dict[str, Any]], path: Path) -> Path:
+def plot_cycles(rows: list[CycleEval], path: Path) -> Path:
     """Success, unsafe and mean robustness per cycle, with and without the filter."""
     fig, axes = plt.subplots(1, 3, figsize=(14, 4))
-    cycles = [r["cycle"] for r in rows]
+    cycles = [r.cycle for r in rows]
     for mode, style in (("cbf", "-o"), ("no_cbf", "--s")):
-        if not all(mode in r for r in rows):
+        if not all(mode in r.modes for r in rows):
             continue
-        axes[0].plot(cycles, [100 * r[mode]["success_rate"] for r in rows], style, label=mode)
-        axes[1].plot(cycles, [100 * r[mode]["unsafe_rate"] for r in rows], style, label=mode)
-        axes[2].plot(cycles, [r[mode]["mean_robustness"] for r in rows], style, label=mode)
-    if all("predicted_success" in r for r in rows):
-        axes[0].plot(cycles, [100 * r["predicted_success"] for r in rows], ":^", label="predicted (model)")
+        axes[0].plot(cycles, [100 * r.modes[mode].success_rate for r in rows], style, label=mode)
+        axes[1].plot(cycles, [100 * r.modes[mode].unsafe_rate for r in rows], style, label=mode)
+        axes[2].plot(cycles, [r.modes[mode].mean_robustness for r in rows], style, label=mode)
+    if all(r.predicted_success is not None for r in rows):
+        axes[0].plot(cycles, [100 * (r.predicted_success or 0.0) for r in rows], ":^", label="predicted (model)")
     for ax, t in zip(axes, ("success [%]", "unsafe [%]", "mean robustness"), strict=True):
         ax.set_title(t)
         ax.set_xlabel("cycle")
@@ -105,11 +106,7 @@ def plot_cycles(rows: list[dict[str, Any]], path: Path) -> Path:
         ax.grid(alpha=0.3)
         ax.legend()
     axes[2].axhline(0, color="k", lw=0.5)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_corrections(infos: list[list[dict[str, Any]]], path: Path) -> Path:
@@ -121,6 +118,26 @@ def plot_corrections(infos: list[list[dict[str, Any]]], path: Path) -> Path:
     ax.set_ylabel("|u_safe - u_nom|")
     ax.set_title("CBF corrections")
     ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def plot_cycle(ctx: RunContext, k: int, episodes: dict[str, list[Episode]]) -> None:
+    """The loop's figures after cycle ``k``'s evaluation: the per-cycle curves so far, each mode's
+    trajectories, and the filter's corrections."""
+    from stlctl.loop.report import cycle_rows
+
+    plots, steps = ctx.run.plots, ctx.steps
+    plot_cycles(cycle_rows(ctx.run), plots / "cycles.png")
+    for mode, eps in episodes.items():
+        states = np.stack([e.held(steps) for e in eps])
+        ok = robustness_of(ctx.spec, ctx.robot, states) > 0
+        plot_trajectories(ctx.spec, ctx.robot, states, ok, plots / f"cycle{k:03d}_{mode}.png",
+                          f"cycle {k}, {'with' if mode == 'cbf' else 'without'} filter: {ok.mean():.0%} satisfied")
+        if mode == "cbf":
+            plot_corrections([e.filter_infos for e in eps], plots / f"cycle{k:03d}_cbf_corrections.png")
+
+
+def _save(fig: Any, path: Path) -> Path:
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)

@@ -12,19 +12,25 @@ filter and once without. Per mode:
 Episodes are independent, so they run in worker processes (:mod:`stlctl.loop.parallel`); each
 episode's randomness (filter masks, controller noise) is reseeded from ``(seed, index, mode)``, so
 the numbers do not depend on how many workers ran them or in which order.
+
+The results are typed (:class:`ModeStats` per mode, :class:`CycleEval` per cycle); their
+``as_dict`` is the JSON that ``eval.json`` and ``metrics.jsonl`` hold, and ``from_dict`` reads it
+back (also from runs written before a field existed).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import asdict, dataclass
+import dataclasses
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
 import torch
 
-from stlctl.loop.collect import Controller, Episode, SafetyFilter
+from stlctl.loop.episode import Agent, Episode
 from stlctl.loop.parallel import EvalJob, run_episodes
+from stlctl.loop.seeds import evaluation_starts
 from stlctl.robots.descriptor import RobotSpec
 from stlctl.spec import Spec
 from stlctl.spec.robustness import compile_formula
@@ -45,6 +51,45 @@ class ModeStats:
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> ModeStats:
+        names = {f.name for f in dataclasses.fields(cls)}
+        return cls(**{k: v for k, v in d.items() if k in names})
+
+
+MODES = ("cbf", "no_cbf")
+
+
+@dataclass
+class CycleEval:
+    """One cycle's evaluation as recorded in ``eval.json`` (``cbf`` / ``no_cbf`` are the modes)."""
+
+    cycle: int
+    modes: dict[str, ModeStats]
+    system_runs: int
+    transitions: int
+    predicted_success: float | None = None  # under the model, from the policy step
+
+    def as_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {m: s.as_dict() for m, s in self.modes.items()}
+        out.update(cycle=self.cycle, system_runs=self.system_runs, transitions=self.transitions)
+        if self.predicted_success is not None:
+            out["predicted_success"] = self.predicted_success
+        return out
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> CycleEval:
+        return cls(int(d["cycle"]), {m: ModeStats.from_dict(d[m]) for m in MODES if m in d},
+                   int(d.get("system_runs", 0)), int(d.get("transitions", 0)), d.get("predicted_success"))
+
+
+@dataclass
+class Evaluation:
+    """What :func:`evaluate` returns: statistics and the episodes themselves, per mode."""
+
+    stats: dict[str, ModeStats]
+    episodes: dict[str, list[Episode]] = field(default_factory=dict)
 
 
 def robustness_of(spec: Spec, robot: RobotSpec, states: np.ndarray, which: str = "formula") -> np.ndarray:
@@ -80,24 +125,21 @@ def summarise(spec: Spec, robot: RobotSpec, episodes: list[Episode]) -> tuple[Mo
     return stats, rho
 
 
-def evaluate(spec: Spec, robot: RobotSpec, make_controller: Callable[[], Controller],
-             make_filter: Callable[[], SafetyFilter] | None, episodes: int, seed: int,
-             emergency_stop: bool = True, progress: Callable[[int], None] | None = None,
-             workers: int = 1) -> dict[str, Any]:
-    """Run both modes from the same ``episodes`` initial states (drawn from ``seed``).
+def evaluate(spec: Spec, robot: RobotSpec, make_agent: Callable[[str], Agent], episodes: int, seed: int,
+             modes: Sequence[str] = MODES, emergency_stop: bool = True,
+             progress: Callable[[int], None] | None = None, workers: int = 1) -> Evaluation:
+    """Run every mode from the same ``episodes`` initial states (drawn from ``seed``);
+    ``make_agent(mode)`` builds the agent of a mode (``cbf``: through the filter, ``no_cbf``: without).
 
     ``workers``: processes to spread the episodes over (1 = this process, 0 = automatic; see
     :func:`stlctl.loop.parallel.worker_count`). The result is the same for every value.
     """
     system = robot.make_system()
     try:
-        rng = np.random.default_rng(seed)
+        rng = evaluation_starts(seed)
         x0s = [system.sample_initial_state(rng) for _ in range(episodes)]
     finally:
         system.close()
-    modes = [("cbf", make_filter), ("no_cbf", None)] if make_filter is not None else [("no_cbf", None)]
-    job = EvalJob(spec, robot, make_controller, modes, x0s, seed, emergency_stop)
+    job = EvalJob(spec, robot, make_agent, list(modes), x0s, seed, emergency_stop)
     runs = run_episodes(job, workers, progress)
-    out: dict[str, Any] = {mode: summarise(spec, robot, eps)[0].as_dict() for mode, eps in runs.items()}
-    out["_episodes"] = runs
-    return out
+    return Evaluation({mode: summarise(spec, robot, eps)[0] for mode, eps in runs.items()}, runs)

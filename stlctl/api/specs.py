@@ -1,0 +1,104 @@
+"""Specs, traces and robots as the command line uses them: check, monitor, list, render.
+
+The functions return data (the checked spec and its formula tree, monitor results, descriptor
+summaries, the path of a rendered image); printing is the caller's business. Anything the user
+can get wrong raises a :class:`~stlctl.errors.UserError` subclass.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from stlctl.monitor import MonitorResult, monitor_traces
+from stlctl.robots.descriptor import DescriptorError, RobotSpec, list_descriptors, load_robot
+from stlctl.spec import Spec, load_spec
+
+__all__ = ["CheckedSpec", "MonitorResult", "RobotSummary", "check_spec", "monitor", "render_scene", "robot_list"]
+
+
+@dataclass(frozen=True)
+class CheckedSpec:
+    """A spec checked against an optional robot, with what ``stlctl check`` shows of it."""
+
+    spec: Spec
+    robot: RobotSpec | None
+    tree: list[tuple[int, str]]  # (depth, label) rows of the formula tree
+    dt_text: str | None  # the control period as written (``1/3``), None without one
+
+    @property
+    def signal_dims(self) -> dict[str, int] | None:
+        return self.robot.signal_dims() if self.robot is not None else None
+
+
+def _robot(name: str | Path | None) -> RobotSpec | None:
+    return None if name is None else load_robot(name)
+
+
+def check_spec(path: Path, robot: str | Path | None = None, dt: float | None = None,
+               steps: int | None = None) -> CheckedSpec:
+    """Parse and check a spec; with a robot, against its signals, dt and longest run (``run_steps``
+    of its training settings, unless ``steps`` is given)."""
+    from stlctl.spec.parse import fmt_dt
+    from stlctl.spec.pretty import tree_lines
+
+    rob = _robot(robot)
+    if steps is None and rob is not None:
+        from stlctl.api.training import run_settings
+
+        steps = run_settings(rob).run_steps or None
+    s = load_spec(path, rob, dt, steps)
+    return CheckedSpec(s, rob, tree_lines(s.formula, s.dt), fmt_dt(s.dt) if s.dt else None)
+
+
+def monitor(spec: Path, traces: list[Path], robot: str | Path | None = None, dt: float | None = None,
+            semantics: str = "classical", strict_until: bool = False, nu: float = 5.0,
+            temperature: float = 10.0) -> list[MonitorResult]:
+    """Robustness of recorded traces (CSV) against a spec (see :func:`stlctl.monitor.monitor_traces`)."""
+    return monitor_traces(spec, traces, _robot(robot), dt, semantics, strict_until, nu, temperature)
+
+
+@dataclass(frozen=True)
+class RobotSummary:
+    """One line of ``stlctl robots``: a descriptor, or why it does not load."""
+
+    name: str
+    path: Path
+    robot: RobotSpec | None
+    error: str | None = None
+
+    @property
+    def summary(self) -> str:
+        """The description's first sentence."""
+        return self.robot.description.split(". ")[0].rstrip(".") if self.robot is not None else ""
+
+
+def robot_list() -> list[RobotSummary]:
+    """Every robot descriptor found, loaded (an invalid one carries its error instead)."""
+    out = []
+    for path in list_descriptors():
+        try:
+            r = load_robot(path)
+        except DescriptorError as exc:
+            out.append(RobotSummary(path.stem, path, None, str(exc)))
+            continue
+        out.append(RobotSummary(r.name, path, r))
+    return out
+
+
+def render_scene(name: str | Path, out_path: Path, spec: Path | None = None, width: int = 960,
+                 height: int = 720) -> Path:
+    """A robot's scene at a sampled initial state, with a spec's regions, as a PNG."""
+    import numpy as np
+
+    rob = load_robot(name)
+    regions = list(load_spec(spec, rob).all_regions().values()) if spec else []
+    system = rob.make_system()
+    try:
+        system.reset(system.sample_initial_state(np.random.default_rng(0)))
+        try:
+            return system.render(out_path, regions, width, height)
+        except NotImplementedError as exc:
+            raise DescriptorError(rob.path, "system", f"{rob.system} cannot render: {exc}") from None
+    finally:
+        system.close()

@@ -1,0 +1,134 @@
+"""``stlctl check / monitor / robots``: specs, recorded traces and robot descriptors."""
+
+from __future__ import annotations
+
+import json
+import sys
+from enum import StrEnum
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.table import Table
+from rich.tree import Tree
+
+from stlctl.cli.app import DtOpt, RobotOpt, app, boundary, out, robots_app
+
+
+class Semantics(StrEnum):
+    classical = "classical"
+    sound = "sound"
+    lse = "lse"
+
+
+@app.command()
+def check(
+    spec: Annotated[Path, typer.Argument(help="The .stl file.")],
+    robot: RobotOpt = None,
+    dt: DtOpt = None,
+    steps: Annotated[int | None, typer.Option(help="Steps in a run; an error if the horizon is longer "
+                                                   "(default: the robot's run_steps).")] = None,
+) -> None:
+    """Parse and check a spec: the formula tree, its horizon, the signals it reads, and each safety
+    conjunct with its CBF class (affine / concave quadratic / convex quadratic)."""
+    with boundary():
+        from stlctl.api.specs import check_spec
+
+        c = check_spec(spec, robot, dt, steps)
+        s, rob = c.spec, c.robot
+        tree = Tree(f"[bold]{spec}[/bold]" + (f"  (robot {rob.name})" if rob else ""))
+        stack = [tree]
+        for depth, label in c.tree:
+            del stack[depth + 1:]
+            stack.append(stack[depth].add(label, highlight=False))
+        out.print(tree)
+        hrz = s.horizon
+        secs = f" = {hrz * s.dt:.4g} s at dt = {c.dt_text} s" if s.dt else ""
+        out.print(f"horizon: [bold]{hrz}[/bold] steps{secs}; a run needs {hrz + 1} samples")
+        used = sorted(s.signals)
+        dims = c.signal_dims
+        if dims is not None:
+            out.print("signals: " + ", ".join(f"{n} ({dims[n]})" if dims[n] > 1 else n for n in used))
+        else:
+            out.print("signals: " + (", ".join(used) or "none") + "  (no robot: free names are scalar signals)")
+        if s.barriers:
+            table = Table(title="safety conjuncts (CBF rows)", title_justify="left")
+            for col in ("#", "steps", "barrier", "class", "variables"):
+                table.add_column(col)
+            for i, b in enumerate(s.barriers, 1):
+                variables = ", ".join(f"{n}[{k}]" for n, k in b.variables)
+                table.add_row(str(i), f"[{b.a}, {b.b}]", b.label, b.kind, variables)
+            out.print(table)
+        else:
+            out.print("safety: none (no safety filter rows)")
+
+
+@app.command()
+def monitor(
+    spec: Annotated[Path, typer.Argument(help="The .stl file.")],
+    traces: Annotated[list[Path], typer.Argument(help="CSV files: a header row, one row per step.")],
+    robot: RobotOpt = None,
+    dt: DtOpt = None,
+    semantics: Annotated[Semantics, typer.Option(help="classical (min/max), sound (Varnai-Dimarogonas), "
+                                                 "lse (logsumexp).")] = Semantics.classical,
+    strict_until: Annotated[bool, typer.Option("--strict-until", help="Strict Until (rtamt's discrete "
+                                               "semantics) instead of non-strict.")] = False,
+    nu: Annotated[float, typer.Option(help="Sharpness of the sound semantics.")] = 5.0,
+    temperature: Annotated[float, typer.Option(help="Temperature of the lse semantics.")] = 10.0,
+    as_json: Annotated[bool, typer.Option("--json", help="Print a JSON list instead of a table.")] = False,
+) -> None:
+    """Robustness of recorded traces. Without a robot, each CSV column is a scalar signal named by its
+    header (``p.x, p.y`` or ``p[0], p[1]`` form a vector ``p``); with a robot, the columns are its states."""
+    with boundary():
+        from stlctl.api.specs import monitor as monitor_traces
+
+        results = monitor_traces(spec, traces, robot, dt, semantics.value, strict_until, nu, temperature)
+        if as_json:
+            sys.stdout.write(json.dumps([{"trace": str(r.path), "robustness": r.robustness,
+                                          "satisfied": r.satisfied} for r in results], indent=2) + "\n")
+            return
+        table = Table(title=f"{spec}  ({semantics.value} robustness)", title_justify="left")
+        for col, just in (("trace", "left"), ("samples", "right"), ("robustness", "right"),
+                          ("satisfied", "center")):
+            table.add_column(col, justify=just)  # type: ignore[arg-type]
+        for r in results:
+            mark = "[green]yes[/green]" if r.satisfied else "[red]no[/red]"
+            table.add_row(str(r.path), str(r.samples), f"{r.robustness:+.6g}", mark)
+        out.print(table)
+        out.print(f"{sum(r.satisfied for r in results)} of {len(results)} traces satisfy the spec")
+
+
+@robots_app.callback(invoke_without_command=True)
+def robots_list(ctx: typer.Context) -> None:
+    """List the robot descriptors in robots/, one line each."""
+    if ctx.invoked_subcommand is not None:
+        return
+    with boundary():
+        from stlctl.api.specs import robot_list
+
+        table = Table(title="robots", title_justify="left")
+        for col in ("name", "system", "dt [s]", "states", "controls", "signals", "description"):
+            table.add_column(col)
+        for entry in robot_list():
+            r = entry.robot
+            if r is None:
+                table.add_row(entry.name, "[red]invalid[/red]", "", "", "", "", entry.error or "")
+                continue
+            sigs = ", ".join(f"{n}({s.dim})" if s.dim > 1 else n for n, s in r.signals.items())
+            table.add_row(r.name, r.system, f"{r.dt:.4g}", str(r.n_state), str(r.n_control), sigs, entry.summary)
+        out.print(table)
+
+
+@robots_app.command("show")
+def robots_show(
+    name: Annotated[str, typer.Argument(help="Robot name or descriptor path.")],
+    out_path: Annotated[Path, typer.Option("--out", "-o", help="PNG file to write.")] = Path("scene.png"),
+    spec: Annotated[Path | None, typer.Option(help="Draw this spec's regions in the scene.")] = None,
+    width: Annotated[int, typer.Option(help="Image width in pixels.")] = 960,
+    height: Annotated[int, typer.Option(help="Image height in pixels.")] = 720,
+) -> None:
+    """Render a robot's scene (PyBullet TinyRenderer) to a PNG, with a spec's regions drawn."""
+    with boundary():
+        from stlctl.api.specs import render_scene
+
+        out.print(f"wrote {render_scene(name, out_path, spec, width, height)}")

@@ -1,0 +1,168 @@
+"""``stlctl train / collect / train-model / train-policy / eval / report / settings``: training runs."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from stlctl.cli.app import RobotOpt, SetOpt, app, boundary, out
+from stlctl.cli.render import eval_json, eval_table, progress_bars, settings_table
+
+RunArg = Annotated[Path, typer.Argument(help="Run directory.")]
+
+
+def _overrides(sets: list[str] | None, **options: Any) -> dict[str, Any]:
+    """``--set`` items and the dedicated options (``--seed``, ...) as one override mapping."""
+    from stlctl.settings import parse_sets
+
+    cli = parse_sets(sets or [])
+    cli.update({k: v for k, v in options.items() if v is not None})
+    return cli
+
+
+@app.command()
+def train(
+    spec: Annotated[Path | None, typer.Argument(help="The .stl file (omit with --resume).")] = None,
+    robot: RobotOpt = None,
+    run_dir: Annotated[Path | None, typer.Option(
+        "--run", help="Run directory (default runs/<date>_<spec>_<robot>_s<seed>).")] = None,
+    cycles: Annotated[int | None, typer.Option(help="Cycles of model -> policy -> collect -> evaluate.")] = None,
+    seed: Annotated[int | None, typer.Option(help="Seed of everything; the same seed gives the same numbers.")] = None,
+    device: Annotated[str | None, typer.Option(help="cpu or cuda (model and policy training).")] = None,
+    resume: Annotated[Path | None, typer.Option(
+        help="Continue this run directory from its last finished step.")] = None,
+    force: Annotated[bool, typer.Option(help="Replace an existing run directory.")] = False,
+    sets: SetOpt = None,
+) -> None:
+    """The whole loop: initial data, then cycles of model -> policy -> collect (with the CBF filter) ->
+    evaluate, printing the paper's Table I after each cycle. Writes a run directory."""
+    with boundary(resume or run_dir):
+        from stlctl.api import training as api
+        from stlctl.settings import SettingsError
+
+        if resume is not None:
+            ctx = api.open_run(resume)
+        else:
+            if spec is None or robot is None:
+                raise SettingsError("give a SPEC and --robot, or --resume RUN")
+            ctx = api.new_run(spec, robot, run_dir, _overrides(sets, seed=seed, cycles=cycles, device=device),
+                              force)
+        out.print(f"run directory: [bold]{ctx.run.path}[/bold]")
+
+        def on_eval(rec: api.CycleEval) -> None:
+            pred = rec.predicted_success
+            pred_txt = f"; predicted success under the model {100 * pred:.0f}%" if pred is not None else ""
+            out.print(eval_table(rec, f"cycle {rec.cycle}: {rec.system_runs} system runs, "
+                                      f"{rec.transitions} transitions{pred_txt}"))
+
+        with progress_bars() as prog:
+            ctx.progress = prog
+            report = api.train(ctx, on_eval)
+        out.print(api.cycle_table(ctx), markup=False, soft_wrap=True)
+        out.print(f"report: {report}")
+
+
+@app.command()
+def collect(
+    spec: Annotated[Path, typer.Argument(help="The .stl file.")],
+    robot: RobotOpt = None,
+    run_dir: Annotated[Path | None, typer.Option("--run", help="Run directory to create or continue.")] = None,
+    seed: Annotated[int | None, typer.Option(help="Seed of everything.")] = None,
+    sets: SetOpt = None,
+) -> None:
+    """Run the system: the initial random-control runs for a new run directory, or, for a run whose
+    latest policy has no data yet, N_s runs of that policy through the filter."""
+    with boundary(run_dir):
+        from stlctl.api import training as api
+
+        with progress_bars() as prog:
+            ctx = api.open_or_new_run(spec, robot, run_dir, _overrides(sets, seed=seed), prog)
+            api.step(ctx, "init", "collect")
+        out.print(f"{ctx.run.path}: {len(ctx.run.data_files())} system runs", soft_wrap=True)
+
+
+def _one_step(run_dir: Path, kind: str) -> None:
+    with boundary(run_dir):
+        from stlctl.api import training as api
+
+        with progress_bars() as prog:
+            done = api.step(api.open_run(run_dir, prog), kind)
+        out.print(f"done: {', '.join(s.name for s in done) or 'nothing left'}", soft_wrap=True)
+
+
+@app.command("train-model")
+def train_model_cmd(run_dir: RunArg) -> None:
+    """Train the dynamics model of the next cycle on all data in the run (warm start)."""
+    _one_step(run_dir, "model")
+
+
+@app.command("train-policy")
+def train_policy_cmd(run_dir: RunArg) -> None:
+    """Improve the policy through the latest model (Alg. 2)."""
+    _one_step(run_dir, "policy")
+
+
+@app.command("eval")
+def eval_cmd(
+    run_dir: RunArg,
+    episodes: Annotated[int | None, typer.Option(help="Random initial states (each run with and without the "
+                                                      "filter); default: the run's eval_episodes.")] = None,
+    cycle: Annotated[int | None, typer.Option(help="Cycle whose model and policy to use (default: the last).")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")] = False,
+    workers: Annotated[int | None, typer.Option(help="Worker processes (0 = automatic, 1 = none; default: the "
+                                                     "run's eval_workers). The numbers do not depend on it.")] = None,
+) -> None:
+    """Success / unsafe / mean robustness on the system, with and without the CBF filter. When this is
+    the run's next step (the cycle's evaluation with the run's number of episodes), it is recorded as it."""
+    with boundary(run_dir):
+        from stlctl.api import training as api
+
+        with progress_bars() as prog:
+            ctx = api.open_run(run_dir, prog)
+            rec, recorded = api.evaluate_run(ctx, cycle, episodes, workers)
+        if as_json:
+            sys.stdout.write(json.dumps(eval_json(rec), indent=2) + "\n")
+            return
+        n = episodes or ctx.cfg.eval_episodes
+        out.print(eval_table(rec, f"{ctx.run.path} cycle {rec.cycle}: {n} initial states; {rec.system_runs} "
+                                  f"system runs, {rec.transitions} transitions"))
+        if recorded:
+            out.print(f"recorded as step eval:{rec.cycle}", soft_wrap=True)
+
+
+@app.command("report")
+def report_cmd(
+    runs: Annotated[list[Path], typer.Argument(help="Run directories (e.g. the same task with several seeds).")],
+) -> None:
+    """Per-cycle tables (Markdown, the paper's Table I form) of one or more runs, their wall time per
+    phase and step latencies, and their spread across runs (seeds)."""
+    with boundary():
+        from stlctl.api.training import report_text
+
+        out.print(report_text(runs), markup=False, soft_wrap=True)
+
+
+@app.command("settings")
+def settings_cmd(
+    robot: RobotOpt = None,
+    sets: SetOpt = None,
+    changed: Annotated[bool, typer.Option("--changed", help="Only the settings that differ from the defaults.")]
+    = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")] = False,
+) -> None:
+    """Every training setting with its default, its value (for --robot's train: section and --set
+    overrides, checked as train would) and what it does."""
+    with boundary():
+        from stlctl.api.training import settings_rows
+
+        rows = settings_rows(robot, _overrides(sets))
+        if as_json:
+            doc = [{"key": r.key, "value": r.value, "default": r.default, "help": r.help}
+                   for r in rows if r.changed or not changed]
+            sys.stdout.write(json.dumps(doc, indent=2) + "\n")
+            return
+        out.print(settings_table(rows, changed))

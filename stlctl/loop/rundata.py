@@ -1,0 +1,92 @@
+"""One read of a run's data: every system run with its identity, and the views the steps need.
+
+The steps used to walk ``data/`` once per question (how many initial runs, the transitions, the
+held-out split, the last cycle's runs, ...). :class:`RunData` reads the files once; its views
+(:meth:`transitions`, :meth:`held_out`, :meth:`runs`) are then pure functions of that read, in
+file order, so the transitions and their held-out mask always line up.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from stlctl.learn.model import Transitions
+from stlctl.loop.seeds import Seeds
+from stlctl.runs import RunDir, RunDirError
+
+
+@dataclass(frozen=True)
+class DataRun:
+    """One system run as stored: states ``(L+1, n)``, controls ``(L, m)`` and its metadata."""
+
+    path: Path
+    states: np.ndarray
+    controls: np.ndarray
+    meta: dict[str, Any]
+
+    @property
+    def phase(self) -> str:
+        return str(self.meta.get("phase"))
+
+    @property
+    def cycle(self) -> int:
+        return int(self.meta.get("cycle", 0))
+
+    @property
+    def index(self) -> int:
+        return int(self.meta.get("index", 0))
+
+    @property
+    def estopped(self) -> bool:
+        return self.meta.get("estop_step") is not None
+
+
+@dataclass(frozen=True)
+class RunData:
+    runs: tuple[DataRun, ...]
+    where: Path
+
+    @classmethod
+    def read(cls, run: RunDir) -> RunData:
+        out = []
+        for p in run.data_files():
+            with np.load(p) as z:
+                out.append(DataRun(p, z["states"], z["controls"], json.loads(str(z["meta"]))))
+        return cls(tuple(out), run.path)
+
+    def of(self, phase: str, cycle: int | None = None) -> list[DataRun]:
+        """Runs of ``phase`` (``init`` / ``collect``), of one cycle if given, in file order."""
+        return [r for r in self.runs if r.phase == phase and (cycle is None or r.cycle == cycle)]
+
+    @property
+    def n_transitions(self) -> int:
+        return int(sum(len(r.controls) for r in self.runs))
+
+    def transitions(self) -> Transitions:
+        """Every transition ``(x_t, u_t, x_{t+1})`` of every run, as float32 tensors."""
+        runs = [r for r in self.runs if len(r.controls)]
+        if not runs:
+            raise RunDirError(f"{self.where} holds no transitions yet; run the initial collection first")
+        for r in runs:
+            if not (np.isfinite(r.states).all() and np.isfinite(r.controls).all()):
+                raise RunDirError(f"{r.path} holds NaN or inf values; remove the file (or the run) and resume")
+        f = torch.float32
+        return Transitions(torch.as_tensor(np.concatenate([r.states[:-1] for r in runs]), dtype=f),
+                           torch.as_tensor(np.concatenate([r.controls for r in runs]), dtype=f),
+                           torch.as_tensor(np.concatenate([r.states[1:] for r in runs]), dtype=f))
+
+    def held_out(self, seeds: Seeds, fraction: float) -> torch.Tensor:
+        """Held-out transitions for the model's early stopping, in :meth:`transitions` order.
+
+        Each transition's side is drawn from its run's identity (phase, cycle, index) and the seed
+        alone, so a transition never moves from the held-out side to the training side (or back)
+        as the data grows: a warm-started model is never validated on points it was fitted to."""
+        parts = [seeds.held_out(r.phase, r.cycle, r.index).random(len(r.controls)) < fraction
+                 for r in self.runs if len(r.controls)]
+        return torch.as_tensor(np.concatenate(parts)) if parts else torch.zeros(0, dtype=torch.bool)
