@@ -116,3 +116,16 @@ def test_cycle_choice_and_errors(run_dir: Path, tmp_path: Path) -> None:
     # exporting again into the same directory replaces the export
     export_run(run_dir, tmp_path / "again", cycle=1)
     export_run(run_dir, tmp_path / "again", cycle=1)
+
+
+def test_export_command(run_dir: Path, tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from stlctl.cli import app
+
+    res = CliRunner().invoke(app, ["export", str(run_dir), "--out", str(tmp_path / "c"), "--cycle", "1"])
+    assert res.exit_code == 0, res.output
+    assert "numpy and clarabel only" in res.output
+    assert (tmp_path / "c" / RUNTIME).is_file()
+    res = CliRunner().invoke(app, ["export", str(run_dir), "--out", str(tmp_path / "d"), "--cycle", "9"])
+    assert res.exit_code == 1 and "cycle 9 has no policy" in res.output
