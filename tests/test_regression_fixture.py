@@ -69,15 +69,22 @@ def data_sha256(run: Path) -> str:
     return h.hexdigest()
 
 
+SPEC = Path(stlctl.__file__).resolve().parent / "resources" / "specs" / "reach_avoid.stl"
+SETS = [a for k, v in SETTINGS.items() for a in ("--set", f"{k}={v}")]
+
+
 def measure(run: Path) -> dict[str, Any]:
     """Train the fixture's run in ``run`` through the CLI and collect every reproducible number."""
     from stlctl.cli import app
 
-    spec = Path(stlctl.__file__).resolve().parent / "resources" / "specs" / "reach_avoid.stl"
-    sets = [a for k, v in SETTINGS.items() for a in ("--set", f"{k}={v}")]
-    r = CliRunner().invoke(app, ["train", str(spec), "--robot", "unicycle", "--run", str(run),
-                                 "--seed", str(SEED), "--cycles", str(CYCLES), *sets])
+    r = CliRunner().invoke(app, ["train", str(SPEC), "--robot", "unicycle", "--run", str(run),
+                                 "--seed", str(SEED), "--cycles", str(CYCLES), *SETS])
     assert r.exit_code == 0, r.output
+    return numbers(run)
+
+
+def numbers(run: Path) -> dict[str, Any]:
+    """Every reproducible number of a finished run directory."""
     out: dict[str, Any] = {"eval": {}, "weights": {}, "metrics": [], "calibration": {}}
     for k in range(1, CYCLES + 1):
         d = run / "cycles" / f"{k:03d}"
@@ -94,14 +101,33 @@ def measure(run: Path) -> dict[str, Any]:
     return out
 
 
-def test_loop_reproduces_the_recorded_fixture_bit_for_bit(tmp_path: Path) -> None:
+def check(got: dict[str, Any]) -> None:
     want = json.loads(FIXTURE.read_text())
-    got = json.loads(json.dumps(measure(tmp_path / "run")))  # the same JSON round trip as the record
+    got = json.loads(json.dumps(got))  # the same JSON round trip as the record
     assert got["weights"] == want["weights"]
     assert got["data"] == want["data"] and got["data_files"] == want["data_files"]
     assert got["eval"] == want["eval"]
     assert got["calibration"] == want["calibration"]
     assert got["metrics"] == want["metrics"]
+
+
+def test_loop_reproduces_the_recorded_fixture_bit_for_bit(tmp_path: Path) -> None:
+    check(measure(tmp_path / "run"))
+
+
+def test_the_single_step_commands_reproduce_it_too(tmp_path: Path) -> None:
+    """The same run, one command per step (the one scheduler decides which step comes next)."""
+    from stlctl.cli import app
+
+    run = str(tmp_path / "run")
+    commands = [["collect", str(SPEC), "--robot", "unicycle", "--run", run, "--seed", str(SEED),
+                 "--set", f"cycles={CYCLES}", *SETS],
+                ["train-model", run], ["train-policy", run], ["collect", str(SPEC), "--run", run], ["eval", run],
+                ["train-model", run], ["train-policy", run], ["eval", run]]
+    for args in commands:
+        r = CliRunner().invoke(app, args)
+        assert r.exit_code == 0, (args, r.output)
+    check(numbers(tmp_path / "run"))
 
 
 if __name__ == "__main__":  # record the fixture (only on the code the fixture is meant to pin)

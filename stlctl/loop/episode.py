@@ -68,14 +68,11 @@ class Exploration:
     ``z_t = r z_{t-1} + sqrt(1 - r^2) e_t`` keeps unit variance for any correlation ``r``; ``e`` is
     uniform on ``[-sqrt(3), sqrt(3)]`` (unit variance) or standard normal. With ``r = 0``,
     amplitude 1 and uniform noise (after clipping, ``u ~ U(box)``) this is the paper's choice.
+    The arguments are :class:`~stlctl.loop.config.ExploreConfig`'s settings, checked there.
     """
 
     def __init__(self, robot: RobotSpec, rng: np.random.Generator, amplitude: float = 1.0,
                  correlation: float = 0.0, distribution: str = "uniform", centre: str = "box") -> None:
-        if distribution not in ("uniform", "gaussian"):
-            raise ValueError(f"explore.distribution: expected uniform or gaussian, got {distribution!r}")
-        if not 0.0 <= correlation < 1.0:
-            raise ValueError(f"explore.correlation must be in [0, 1), got {correlation}")
         self.low, self.high = np.asarray(robot.u_low), np.asarray(robot.u_high)
         self.half = (self.high - self.low) / 2
         self.mid = (self.high + self.low) / 2 if centre == "box" else np.clip(0.0, self.low, self.high)
