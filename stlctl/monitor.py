@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import torch
 
 from stlctl.robots.descriptor import RobotSpec
-from stlctl.spec import Spec, SpecError, load_spec
+from stlctl.spec import Spec, load_spec
 from stlctl.spec.robustness import HorizonError, compile_formula
-from stlctl.traces import TraceError, read_trace, signal_dims_of, trace_signals
+from stlctl.spec.verdict import compile_verdict
+from stlctl.traces import TraceError, read_trace, signal_dims_of, spec_for_trace, trace_signals
 
 
 @dataclass(frozen=True)
@@ -19,6 +21,7 @@ class MonitorResult:
     samples: int
     robustness: float
     satisfied: bool
+    boundary: bool = False  # robustness exactly 0: the verdict comes from the Boolean semantics
 
 
 def monitor_traces(spec_path: Path, paths: list[Path], robot: RobotSpec | None = None, dt: float | None = None,
@@ -26,11 +29,12 @@ def monitor_traces(spec_path: Path, paths: list[Path], robot: RobotSpec | None =
                    temperature: float = 10.0) -> list[MonitorResult]:
     """Evaluate the spec's formula (``task and safety``) at t = 0 on each trace.
 
-    "Satisfied" is decided by the sign of the robustness, which every semantics here gets right
-    except ``lse`` (not sound); ``classical`` is the default for that reason.
+    "Satisfied" is the Boolean semantics (``spec.verdict``: non-strict comparisons hold at
+    equality), which the sign of the robustness agrees with except at exactly 0 (``boundary``)
+    and, for ``lse`` (not sound), near it.
     """
     traces = [read_trace(p) for p in paths]
-    cache: dict[tuple, tuple[Spec, torch.nn.Module]] = {}
+    cache: dict[tuple, tuple[Spec, torch.nn.Module, torch.nn.Module]] = {}
     results = []
     for tr in traces:
         step = dt if dt is not None else (robot.dt if robot is not None else tr.time_step())
@@ -40,29 +44,22 @@ def monitor_traces(spec_path: Path, paths: list[Path], robot: RobotSpec | None =
             if robot is not None:
                 spec = load_spec(spec_path, robot, step, for_filter=False)
             else:
-                spec = _load_free(spec_path, dims or {}, step)
+                spec = spec_for_trace(spec_path, tr, step)
             cache[key] = (spec, compile_formula(spec.formula, semantics, nu=nu, temperature=temperature,
-                                                strict_until=strict_until))
-        spec, rob = cache[key]
+                                                strict_until=strict_until), compile_verdict(spec.formula, strict_until))
+        spec, rob, boolean = cache[key]
         if tr.length < spec.horizon + 1:
             raise HorizonError(f"{tr.path}: {tr.length} samples, but the formula needs {spec.horizon + 1} "
                                f"(horizon {spec.horizon} steps)")
         signals = trace_signals(tr, robot, spec.signals)
         with torch.no_grad():
             value = float(rob(signals)[0])
-        results.append(MonitorResult(tr.path, tr.length, value, value > 0))
+            holds = bool(boolean(signals)[0] > 0)
+        if math.isnan(value):
+            raise TraceError(f"{tr.path}: the robustness is undefined (NaN) on this trace: an operation of the "
+                             "spec, such as 0/0 or a negative number to a fractional power, has no value here")
+        results.append(MonitorResult(tr.path, tr.length, value, holds, value == 0))
     return results
-
-
-def _load_free(spec_path: Path, dims: dict[str, int], dt: float | None) -> Spec:
-    """Without a robot the CSV header declares the signals."""
-    try:
-        text = Path(spec_path).read_text()
-    except OSError as exc:
-        raise SpecError(f"cannot read {spec_path}: {exc}") from None
-    from stlctl.spec import parse_spec
-
-    return parse_spec(text, str(spec_path), dims, dt, for_filter=False)
 
 
 __all__ = ["MonitorResult", "monitor_traces", "TraceError"]

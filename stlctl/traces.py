@@ -8,25 +8,39 @@ A CSV has a header row and one row per time step. Column names are either
 
 A column named ``t`` or ``time`` is not a signal; when no dt is known it gives one (the median
 step, which must be uniform).
+
+Every problem with a CSV is a :class:`TraceError` naming the file (and line or column): the file
+is read as bytes and decoded as UTF-8 (a byte-order mark, as Excel writes it, is dropped), a
+header without rows is refused, and a vector component that the spec reads but the CSV lacks
+(``p.y``) is reported against the CSV, not the spec.
 """
 
 from __future__ import annotations
 
 import csv
+import io
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import torch
 
-from stlctl.robots.descriptor import RobotSpec
+from stlctl.errors import UserError
+
+if TYPE_CHECKING:  # torch and the robots only where a trace becomes tensors (fast start: monitor)
+    import torch
+
+    from stlctl.robots.descriptor import RobotSpec
+    from stlctl.spec import Spec
 
 TIME_COLUMNS = ("t", "time")
 _COMPONENT = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?:\.([xyz])|\[(\d+)\])$")
+# A component read in spec text: `p.y`, `p [1]` (comments are removed first).
+_READ = re.compile(r"(?<![A-Za-z0-9_.])([A-Za-z_][A-Za-z0-9_]*)\s*(?:\.\s*([xyz])(?![A-Za-z0-9_])|\[\s*(\d+)\s*\])")
 
 
-class TraceError(ValueError):
+class TraceError(UserError, ValueError):
     """A trace file cannot be used; the message names the file (and line or column)."""
 
 
@@ -54,20 +68,42 @@ class Trace:
         return None
 
 
-def read_trace(path: Path) -> Trace:
+def _read_text(path: Path) -> str:
     try:
-        with open(path, newline="") as fh:
-            rows = list(csv.reader(fh))
+        if Path(path).is_dir():
+            raise TraceError(f"{path}: is a directory, not a CSV file")
+        data = Path(path).read_bytes()
     except FileNotFoundError:
         raise TraceError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise TraceError(f"{path}: cannot read ({exc})") from None
+    except OSError as exc:
+        raise TraceError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise TraceError(f"{path}: not UTF-8 text (invalid byte 0x{data[exc.start]:02x} at byte offset "
+                         f"{exc.start}); save the CSV as UTF-8") from None
+
+
+def read_trace(path: Path) -> Trace:
+    """Read a CSV trace: a header row, then one row of numbers per time step."""
+    text = _read_text(path)
+    if "\x00" in text:
+        raise TraceError(f"{path}: contains NUL bytes; this is not a CSV text file")
+    try:
+        rows = list(csv.reader(io.StringIO(text, newline="")))
+    except csv.Error as exc:
+        raise TraceError(f"{path}: not a readable CSV file ({exc})") from None
     rows = [r for r in rows if r and any(c.strip() for c in r)]
     if not rows:
         raise TraceError(f"{path}: empty file (expected a header row and one row per time step)")
     header = [c.strip() for c in rows[0]]
     if len(set(header)) != len(header):
-        raise TraceError(f"{path}:1: duplicate column names in the header")
+        dup = next(c for c in header if header.count(c) > 1)
+        raise TraceError(f"{path}:1: duplicate column name {dup!r} in the header")
+    if any(not c for c in header):
+        raise TraceError(f"{path}:1: column {header.index('') + 1} of the header has no name")
+    if len(rows) == 1:
+        raise TraceError(f"{path}: only a header row, no samples (expected one row per time step)")
     data = np.empty((len(rows) - 1, len(header)))
     for i, row in enumerate(rows[1:], start=2):
         if len(row) != len(header):
@@ -99,7 +135,14 @@ def signal_dims_of(trace: Trace) -> dict[str, int]:
 
 
 def signals_from_columns(trace: Trace, dims: dict[str, int], dtype: torch.dtype) -> dict[str, torch.Tensor]:
-    out: dict[str, torch.Tensor] = {}
+    import torch
+
+    return {name: torch.as_tensor(v, dtype=dtype)[None] for name, v in signal_arrays(trace, dims).items()}
+
+
+def signal_arrays(trace: Trace, dims: dict[str, int]) -> dict[str, np.ndarray]:
+    """Signals ``name -> (T+1, d)`` numpy arrays from the header's columns (no torch)."""
+    out: dict[str, np.ndarray] = {}
     for name, d in dims.items():
         if d == 1 and name in trace.columns:
             cols = [trace.column(name)]
@@ -112,13 +155,16 @@ def signals_from_columns(trace: Trace, dims: dict[str, int], dtype: torch.dtype)
                     raise TraceError(f"{trace.path}: signal {name!r} has no column for component {i} "
                                      f"(expected {' or '.join(cands)})")
                 cols.append(trace.column(hit[0]))
-        out[name] = torch.as_tensor(np.stack(cols, axis=-1), dtype=dtype)[None]
+        out[name] = np.stack(cols, axis=-1)
     return out
 
 
 def trace_signals(trace: Trace, robot: RobotSpec | None, needed: set[str],
-                  dtype: torch.dtype = torch.float64) -> dict[str, torch.Tensor]:
-    """Signals ``name -> (1, T+1, d)`` for the names a formula needs."""
+                  dtype: torch.dtype | None = None) -> dict[str, torch.Tensor]:
+    """Signals ``name -> (1, T+1, d)`` (float64 unless ``dtype``) for the names a formula needs."""
+    import torch
+
+    dtype = torch.float64 if dtype is None else dtype
     if robot is not None and all(s in trace.columns for s in robot.state_names):
         states = torch.as_tensor(
             np.stack([trace.column(s) for s in robot.state_names], axis=-1), dtype=dtype)[None]
@@ -134,3 +180,31 @@ def trace_signals(trace: Trace, robot: RobotSpec | None, needed: set[str],
     if absent:
         raise TraceError(f"{trace.path}: no column for signal {absent[0]!r} (columns: {', '.join(trace.columns)})")
     return signals_from_columns(trace, {n: dims[n] for n in needed}, dtype)
+
+
+def spec_for_trace(spec_path: Path, trace: Trace, dt: float | None) -> Spec:
+    """The spec read against a CSV's own signals (no robot): the header declares names and sizes."""
+    from stlctl.spec import parse_spec, read_spec_text
+
+    text = read_spec_text(spec_path)
+    dims = signal_dims_of(trace)
+    missing_component(trace, text, dims, spec_path)
+    return parse_spec(text, str(spec_path), dims, dt, for_filter=False,
+                      signal_origin=f"the signals of {trace.path} (its columns)")
+
+
+def missing_component(trace: Trace, spec_text: str, dims: dict[str, int], spec_path: Path) -> None:
+    """Raise a TraceError if the spec reads ``p.y`` / ``p[i]`` of a CSV vector that has no such column."""
+    vectors = {m.group(1) for c in trace.columns if (m := _COMPONENT.match(c))}
+    lines = spec_text.splitlines()
+    for n, line in enumerate(lines, 1):
+        code = line.split("#", 1)[0]
+        for m in _READ.finditer(code):
+            name = m.group(1)
+            if name not in vectors:
+                continue
+            i = "xyz".index(m.group(2)) if m.group(2) else int(m.group(3))
+            cands = [f"{name}[{i}]"] + ([f"{name}.{'xyz'[i]}"] if i < 3 else [])
+            if not any(c in trace.columns for c in cands):
+                raise TraceError(f"{trace.path}: no column {' or '.join(cands)}, which {spec_path}:{n}:"
+                                 f"{m.start() + 1} reads (columns: {', '.join(trace.columns)})")

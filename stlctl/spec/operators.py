@@ -12,7 +12,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 
-from stlctl.spec.predicates import Const, Env
+from stlctl.spec.predicates import Const, Env, Fn
 
 
 class Node(nn.Module):
@@ -137,3 +137,14 @@ class Constant(Node):
 
     def ev(self, env: Env, n: int) -> Tensor:
         return torch.full((env.B, n), self.value, dtype=env.dtype, device=env.device)
+
+
+def holds(fn: Fn, strict: bool) -> Fn:
+    """A robustness trace as a Boolean one: +1 where ``mu >= 0`` (``> 0`` if strict), -1 elsewhere (and NaN)."""
+
+    def boolean(env: Env, n: int) -> Tensor:
+        mu = fn(env, n)
+        ok = mu > 0 if strict else mu >= 0
+        return torch.where(ok, 1.0, -1.0).to(env.dtype)
+
+    return boolean

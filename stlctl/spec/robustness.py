@@ -32,12 +32,13 @@ is a constant trace of ``+1e6`` / ``-1e6``: finite, so no inf or NaN reaches any
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import replace
 
 from torch import Tensor, nn
 
 from stlctl.errors import UserError
 from stlctl.spec import ast
-from stlctl.spec.operators import Atom, Constant, ImpliesNode, NAry, Node, NotNode, UntilNode, Window
+from stlctl.spec.operators import Atom, Constant, ImpliesNode, NAry, Node, NotNode, UntilNode, Window, holds
 from stlctl.spec.predicates import Const, Env, compile_predicate, compile_region
 from stlctl.spec.predicates import where as _where
 from stlctl.spec.semantics import make_semantics
@@ -99,9 +100,15 @@ def _flatten(f: ast.And | ast.Or, path: str, leaves: list, groups: list, top: bo
 def _compile(f: ast.Formula, path: str, sem, strict: bool) -> Node:
     if isinstance(f, ast.Predicate):
         consts: list[Const] = []
-        return Atom(compile_predicate(f, consts), consts, path)
+        fn = compile_predicate(f, consts)
+        if getattr(sem, "boolean", False):
+            fn = holds(fn, strict=f.op in (">", "<"))
+        return Atom(fn, consts, path)
     if isinstance(f, ast.InRegion):
         consts = []
+        if getattr(sem, "boolean", False):  # `in` holds on the closed region, `not in` off it
+            inside = holds(compile_region(replace(f, negated=False), consts, sem.and_), strict=False)
+            return Atom((lambda env, n: -inside(env, n)) if f.negated else inside, consts, path)
         return Atom(compile_region(f, consts, sem.and_), consts, path)
     if isinstance(f, ast.BoolConst):
         return Constant(TRUE_VALUE if f.value else -TRUE_VALUE, path)

@@ -195,13 +195,26 @@ class LogSumExp:
         return torch.logcumsumexp(w * (-self.tau), dim=-1)[..., start:] * (-1.0 / self.tau)
 
 
+class Boolean(Classical):
+    """Boolean satisfaction: atoms become +1 (holds) / -1 (fails), then exact min/max.
+
+    Non-strict comparisons (``>=``, ``<=``) and ``in`` (closed regions) hold at equality, strict
+    ones and ``not in`` do not: the verdict at robustness exactly 0, which the sign cannot give.
+    """
+
+    name = "boolean"
+    boolean = True
+
+
 SEMANTICS = ("classical", "sound", "lse")
 
 
 def make_semantics(name: str, *, nu: float = 5.0, temperature: float = 10.0) -> Classical | Sound | LogSumExp:
-    """The aggregation operators of semantics ``name`` (one of :data:`SEMANTICS`)."""
+    """The aggregation operators of semantics ``name`` (one of :data:`SEMANTICS`, or ``boolean``)."""
     if name == "classical":
         return Classical()
+    if name == "boolean":
+        return Boolean()
     if name == "sound":
         if not nu > 0:
             raise ValueError(f"nu must be > 0 for the sound semantics, got {nu}")
