@@ -84,7 +84,7 @@ def _spec(spec: Spec | str | Path, robot: RobotSpec) -> Spec:
     text = str(spec)
     if isinstance(spec, Path) or ("\n" not in text and (text.endswith(".stl") or Path(text).is_file())):
         return load_spec(text, robot)
-    return parse_spec(text, "<spec>", robot.signal_dims(), robot.dt, robot.train.get("run_steps"))
+    return parse_spec(text, "<spec>", robot.signal_dims(), robot.dt)
 
 
 class STLEnv(_Base):
