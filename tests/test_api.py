@@ -157,21 +157,6 @@ def test_numpy_monitor_equals_the_torch_engine(f: A.Formula, strict: bool, data:
     assert fastmon.robustness(f, sig, strict) == pytest.approx(float(ref[0]), abs=1e-12)
 
 
-@settings(max_examples=100, deadline=None)
-@given(f=H.formulas(depth=3), data=st.data())
-def test_verdict_agrees_with_the_sign_where_it_is_not_zero(f: A.Formula, data: st.DataObject) -> None:
-    from stlctl.api._verdict import verdict
-
-    T1 = A.horizon(f) + 1
-    sig = H.to_torch(data.draw(H.signal_arrays(T1, B=4)))
-    rob = compile_formula(f, "classical")
-    env = rob._env(sig, False).sig  # the engine's prepared signals
-    rho = rob(sig)
-    ok = verdict(f, {k: (v[..., None] if v.ndim == 2 else v) for k, v in env.items()}, rho)
-    nz = rho != 0
-    assert bool((ok[nz] == (rho[nz] > 0)).all())
-
-
 @pytest.mark.parametrize("spec_name", ["examples/temperature", "examples/planar_reach"])
 def test_numpy_monitor_on_the_example_traces(spec_name: str) -> None:
     from stlctl.monitor import monitor_traces

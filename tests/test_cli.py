@@ -50,7 +50,6 @@ def test_check_without_dt_on_seconds_is_a_clean_error(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("text,needle,loc", [
     ("task = F[0, 2] (x > 1", "ends in the middle", "s.stl:1:"),
-    ("task = G[0, 2] (x > 1)\nsafety = G[0,2] (abs(x) <= 1)", "not affine or quadratic", "s.stl:2:18"),
     ("task = F[2, 1] (x > 1)", "lower bound exceeds", "s.stl:1:9"),
     ("task = F[0, 0.3s] (x > 1)", "not a whole number", "s.stl:1:13"),
     ("const a = 1\nconst a = 2\ntask = F[0,1] x > a", "already defined", "s.stl:2:7"),

@@ -10,7 +10,7 @@ the first sample alone, reports the share of starts from which it is already vio
 * ``G[0, b] phi`` with ``phi`` free of temporal operators: ``phi`` at ``x_0``.
 
 Other conjuncts (``F[...]``, ``G[a, b]`` with ``a > 0``, ``U``) can still be met later and are
-not judged. Non-strict comparisons hold at equality (:mod:`stlctl.api._verdict`).
+not judged. Non-strict comparisons hold at equality (:mod:`stlctl.spec.verdict`).
 """
 
 from __future__ import annotations
@@ -90,8 +90,7 @@ def start_violations(spec: Any, robot: Any, n: int = 1000, seed: int = 0,
     """Conjuncts of ``spec`` (the engine's :class:`stlctl.spec.Spec`) false at t = 0 from some starts."""
     import torch
 
-    from stlctl.api._verdict import verdict
-    from stlctl.spec.robustness import compile_formula
+    from stlctl.spec.verdict import satisfied
 
     judged = [(part, c, at_start(c)) for part, f in (("task", spec.task), ("safety", spec.safety))
               for c in _conjuncts(f)]
@@ -104,10 +103,9 @@ def start_violations(spec: Any, robot: Any, n: int = 1000, seed: int = 0,
         out = []
         for part, c, phi in judged:
             used = {k: sig[k] for k in ast.signals_used(phi)}
-            rho = compile_formula(phi, "classical")(used) if used else None
-            ok = verdict(phi, used, rho) if used else None
-            if ok is None:
+            if not used:
                 continue
+            ok = satisfied(phi, used)
             frac = float((~ok).double().mean())
             if frac > 0:
                 out.append(StartViolation(part, conjunct_text(c, spec.dt), frac, len(x0)))

@@ -29,54 +29,84 @@ class TraceResult:
     samples: int
     robustness: float
     satisfied: bool
+    boundary: bool = False  # robustness exactly 0: the verdict comes from the Boolean semantics
 
 
 def fast_monitor(spec_path: Path, paths: list[Path], dt: float | None = None,
-                 strict_until: bool = False) -> list[TraceResult] | None:
+                 strict_until: bool = False) -> list[TraceResult]:
     """Classical robustness of CSV traces without a robot, in numpy (no torch import).
 
-    The same results as :func:`stlctl.monitor.monitor_traces` for ``semantics="classical"`` and no
-    robot; ``satisfied`` is the exact verdict (a non-strict comparison holds at robustness 0). None
-    when this stlctl's trace reader has no numpy path (then use ``monitor_traces``).
+    The same results and errors as :func:`stlctl.monitor.monitor_traces` for
+    ``semantics="classical"`` and no robot (``tests/test_scripting.py`` compares them); only a
+    trace whose robustness is exactly 0 imports torch, for the Boolean verdict.
     """
-    from stlctl import traces as tr_mod
+    import numpy as np
 
-    signal_arrays = getattr(tr_mod, "signal_arrays", None)
-    if signal_arrays is None:
-        return None
     from stlctl.api import fastmon
-    from stlctl.spec import SpecError, parse_spec
-    from stlctl.traces import TraceError, read_trace, signal_dims_of
+    from stlctl.traces import TraceError, read_trace, signal_arrays, signal_dims_of, spec_for_trace
 
-    try:
-        text = Path(spec_path).read_text()
-    except OSError as exc:
-        raise SpecError(f"cannot read {spec_path}: {exc}") from None
     cache: dict[tuple, Any] = {}
     out = []
-    for path in paths:
-        tr = read_trace(path)
+    for tr in [read_trace(p) for p in paths]:
         step = dt if dt is not None else tr.time_step()
         dims = signal_dims_of(tr)
         key = (tuple(sorted(dims.items())), step)
         if key not in cache:
-            cache[key] = parse_spec(text, str(spec_path), dims, step, for_filter=False)
+            cache[key] = spec_for_trace(spec_path, tr, step)
         spec = cache[key]
         if tr.length < spec.horizon + 1:
             raise TraceError(f"{tr.path}: {tr.length} samples, but the formula needs {spec.horizon + 1} "
                              f"(horizon {spec.horizon} steps)")
         sig = signal_arrays(tr, {n: dims[n] for n in spec.signals})
-        rho = fastmon.robustness(spec.formula, sig, strict_until)
-        out.append(TraceResult(tr.path, tr.length, rho, _verdict(spec.formula, sig, rho, strict_until)))
+        with np.errstate(all="ignore"):  # overflow to inf is a value (null in JSON); NaN is refused below
+            rho = fastmon.robustness(spec.formula, sig, strict_until)
+        if np.isnan(rho):
+            raise TraceError(f"{tr.path}: the robustness is undefined (NaN) on this trace: an operation of the "
+                             "spec, such as 0/0 or a negative number to a fractional power, has no value here")
+        holds = rho > 0 if rho != 0 else _verdict(spec.formula, sig, strict_until)
+        out.append(TraceResult(tr.path, tr.length, rho, bool(holds), rho == 0))
     return out
 
 
-def _verdict(formula: Any, sig: dict[str, Any], rho: float, strict_until: bool) -> bool:
-    if rho != 0.0:
-        return rho > 0.0
+def _verdict(formula: Any, sig: dict[str, Any], strict_until: bool) -> bool:
     import torch  # only for a trace that touches a threshold exactly
 
-    from stlctl.api._verdict import verdict
+    from stlctl.spec.verdict import satisfied
 
     t = {k: torch.as_tensor(v, dtype=torch.float64).reshape(1, v.shape[0], -1) for k, v in sig.items()}
-    return bool(verdict(formula, t, torch.zeros(1, dtype=torch.float64), strict_until)[0])
+    return bool(satisfied(formula, t, strict_until)[0])
+
+
+# ---------------------------------------------------------------- --json documents
+def check_doc(checked: Any, violations: list[Any]) -> dict[str, Any]:
+    """``stlctl check --json``: the checked spec as data."""
+    s, rob = checked.spec, checked.robot
+    dims = checked.signal_dims or {}
+    return {"spec": s.source.name, "robot": rob.name if rob is not None else None, "horizon": s.horizon,
+            "samples_needed": s.horizon + 1, "dt": s.dt, "formula": s.text(),
+            "signals": {n: dims.get(n, 1) for n in sorted(s.signals)},
+            "barriers": [{"steps": [b.a, b.b], "label": b.label, "class": b.kind,
+                          "variables": [f"{n}[{k}]" for n, k in b.variables]} for b in s.barriers],
+            "start_violations": [{"part": v.part, "conjunct": v.text, "fraction": v.fraction, "starts": v.starts}
+                                 for v in violations]}
+
+
+def robots_doc(entries: list[Any]) -> list[dict[str, Any]]:
+    """``stlctl robots --json``: one object per descriptor found."""
+    out = []
+    for e in entries:
+        r = e.robot
+        doc: dict[str, Any] = {"name": e.name, "path": str(e.path), "from": e.origin, "valid": r is not None}
+        if r is None:
+            doc["error"] = e.error
+        else:
+            doc.update(system=r.system, dt=r.dt, states=list(r.state_names), controls=list(r.control_names),
+                       signals={n: sd.dim for n, sd in r.signals.items()}, description=e.summary)
+        out.append(doc)
+    return out
+
+
+def monitor_doc(results: list[Any]) -> list[dict[str, Any]]:
+    """``stlctl monitor --json``: per trace its robustness (null if not finite) and verdict."""
+    return [{"trace": str(r.path), "samples": r.samples, "robustness": r.robustness, "satisfied": bool(r.satisfied)}
+            for r in results]

@@ -105,15 +105,13 @@ class Spec:
     def satisfied(self, signals: Any, strict_until: bool = False) -> Any:
         """The Boolean verdict at t = 0: ``bool`` for one trace, ``numpy bool (B,)`` for a batch.
 
-        Decided on the classical robustness: ``> 0`` holds and ``< 0`` fails in every case; at
-        exactly 0 a non-strict comparison (``>=``, ``<=``, ``in`` a closed region) holds.
+        The Boolean semantics (:mod:`stlctl.spec.verdict`): it agrees with the sign of the classical
+        robustness, and at exactly 0 a non-strict comparison (``>=``, ``<=``, ``in``) holds.
         """
-        from stlctl.api._verdict import verdict
+        from stlctl.spec.verdict import satisfied
 
         sig, kind = self._prepare(signals)
-        rho = self._module("classical", strict_until, 5.0, 10.0)(sig)
-        out = verdict(self.core.formula, sig, rho, strict_until)
-        out = out.detach().cpu().numpy().astype(bool)
+        out = satisfied(self.core.formula, sig, strict_until).detach().cpu().numpy().astype(bool)
         return bool(out[0]) if kind[1] else out
 
     # ------------------------------------------------------------ helpers

@@ -9,12 +9,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from stlctl.monitor import MonitorResult, monitor_traces
-from stlctl.robots.descriptor import DescriptorError, RobotSpec, list_descriptors, load_robot
+from stlctl.resources import find_spec
 from stlctl.spec import Spec, load_spec
+from stlctl.spec.errors import SafetyClassError
 
-__all__ = ["CheckedSpec", "MonitorResult", "RobotSummary", "check_spec", "monitor", "render_scene", "robot_list"]
+if TYPE_CHECKING:  # the robots and the torch monitor only where used: a robot-free check starts fast
+    from stlctl.monitor import MonitorResult
+    from stlctl.robots.descriptor import RobotSpec
+
+__all__ = ["CheckedSpec", "RobotSummary", "check_spec", "monitor", "render_scene", "robot_list"]
 
 
 @dataclass(frozen=True)
@@ -25,6 +30,7 @@ class CheckedSpec:
     robot: RobotSpec | None
     tree: list[tuple[int, str]]  # (depth, label) rows of the formula tree
     dt_text: str | None  # the control period as written (``1/3``), None without one
+    filter_note: str | None = None  # without a robot: why `safety` cannot give filter rows (not an error)
 
     @property
     def signal_dims(self) -> dict[str, int] | None:
@@ -32,7 +38,11 @@ class CheckedSpec:
 
 
 def _robot(name: str | Path | None) -> RobotSpec | None:
-    return None if name is None else load_robot(name)
+    if name is None:
+        return None
+    from stlctl.robots.descriptor import load_robot
+
+    return load_robot(name)
 
 
 def check_spec(path: Path, robot: str | Path | None = None, dt: float | None = None,
@@ -44,18 +54,30 @@ def check_spec(path: Path, robot: str | Path | None = None, dt: float | None = N
 
     rob = _robot(robot)
     if steps is None and rob is not None:
-        from stlctl.api.training import run_settings
+        from stlctl.loop.config import resolve
 
-        steps = run_settings(rob).run_steps or None
-    s = load_spec(path, rob, dt, steps)
-    return CheckedSpec(s, rob, tree_lines(s.formula, s.dt), fmt_dt(s.dt) if s.dt else None)
+        steps = resolve(rob.train, f"{rob.path}: train").run_steps or None
+    # A packaged spec by name. The filter's restriction on `safety` is an error only where a filter is
+    # built (with a robot); without one the spec is fine for monitoring and the reason is a note.
+    path = find_spec(path) or path
+    note = None
+    try:
+        s = load_spec(path, rob, dt, steps)
+    except SafetyClassError as exc:
+        if rob is not None:
+            raise
+        s, note = load_spec(path, rob, dt, steps, for_filter=False), exc.render()
+    return CheckedSpec(s, rob, tree_lines(s.formula, s.dt), fmt_dt(s.dt) if s.dt else None, note)
 
 
 def monitor(spec: Path, traces: list[Path], robot: str | Path | None = None, dt: float | None = None,
             semantics: str = "classical", strict_until: bool = False, nu: float = 5.0,
             temperature: float = 10.0) -> list[MonitorResult]:
     """Robustness of recorded traces (CSV) against a spec (see :func:`stlctl.monitor.monitor_traces`)."""
-    return monitor_traces(spec, traces, _robot(robot), dt, semantics, strict_until, nu, temperature)
+    from stlctl.monitor import monitor_traces
+
+    return monitor_traces(find_spec(spec) or spec, traces, _robot(robot), dt, semantics, strict_until, nu,
+                          temperature)
 
 
 @dataclass(frozen=True)
@@ -66,6 +88,7 @@ class RobotSummary:
     path: Path
     robot: RobotSpec | None
     error: str | None = None
+    origin: str = ""  # where it was found: ./robots, $STLCTL_ROBOTS or packaged
 
     @property
     def summary(self) -> str:
@@ -75,14 +98,17 @@ class RobotSummary:
 
 def robot_list() -> list[RobotSummary]:
     """Every robot descriptor found, loaded (an invalid one carries its error instead)."""
+    from stlctl.resources import robot_index
+    from stlctl.robots.descriptor import DescriptorError, load_robot
+
     out = []
-    for path in list_descriptors():
+    for name, (path, origin) in robot_index().items():  # ./robots, $STLCTL_ROBOTS, packaged: first wins
         try:
             r = load_robot(path)
         except DescriptorError as exc:
-            out.append(RobotSummary(path.stem, path, None, str(exc)))
+            out.append(RobotSummary(name, path, None, str(exc), origin))
             continue
-        out.append(RobotSummary(r.name, path, r))
+        out.append(RobotSummary(r.name, path, r, None, origin))
     return out
 
 
@@ -90,6 +116,8 @@ def render_scene(name: str | Path, out_path: Path, spec: Path | None = None, wid
                  height: int = 720) -> Path:
     """A robot's scene at a sampled initial state, with a spec's regions, as a PNG."""
     import numpy as np
+
+    from stlctl.robots.descriptor import DescriptorError, load_robot
 
     rob = load_robot(name)
     regions = list(load_spec(spec, rob).all_regions().values()) if spec else []

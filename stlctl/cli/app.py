@@ -27,7 +27,7 @@ app = typer.Typer(
     name="stlctl",
     help="Learn safe robot controllers from Signal Temporal Logic specifications.",
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,  # --install-completion / --show-completion for bash, zsh, fish
     rich_markup_mode="rich",
     pretty_exceptions_enable=False,
 )
@@ -51,9 +51,16 @@ def _print_version(value: bool) -> None:
         raise typer.Exit(0)
 
 
+# Commands that never need torch: importing it would cost ~1.7 s of their start (fast start).
+NO_TORCH = frozenset({"check", "monitor", "robots", "settings"})
+
+
 @app.callback()
-def _main(version: Annotated[bool, typer.Option("--version", help="Print the version and exit.", is_eager=True,
+def _main(ctx: typer.Context,
+          version: Annotated[bool, typer.Option("--version", help="Print the version and exit.", is_eager=True,
                                                 callback=_print_version)] = False) -> None:
+    if ctx.invoked_subcommand in NO_TORCH:
+        return
     import torch
 
     # Small networks: one thread is as fast as two on a quiet 2-core machine and far faster

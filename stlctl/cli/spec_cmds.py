@@ -2,17 +2,16 @@
 
 from __future__ import annotations
 
-import json
 import sys
 from enum import StrEnum
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from rich.table import Table
 from rich.tree import Tree
 
-from stlctl.cli.app import DtOpt, RobotOpt, app, boundary, out, robots_app
+from stlctl.cli.app import DtOpt, RobotOpt, app, boundary, err, out, robots_app
 
 
 class Semantics(StrEnum):
@@ -23,19 +22,28 @@ class Semantics(StrEnum):
 
 @app.command()
 def check(
-    spec: Annotated[Path, typer.Argument(help="The .stl file.")],
+    spec: Annotated[Path, typer.Argument(help="The .stl file, or a spec's name (stlctl specs lists them).")],
     robot: RobotOpt = None,
     dt: DtOpt = None,
     steps: Annotated[int | None, typer.Option(help="Steps in a run; an error if the horizon is longer "
                                                    "(default: the robot's run_steps).")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of the tree and tables.")] = False,
 ) -> None:
     """Parse and check a spec: the formula tree, its horizon, the signals it reads, and each safety
-    conjunct with its CBF class (affine / concave quadratic / convex quadratic)."""
+    conjunct with its CBF class (affine / concave quadratic / convex quadratic). With a robot, also
+    warn about conjuncts already false at t = 0 from some of 1000 sampled initial states."""
     with boundary():
         from stlctl.api.specs import check_spec
 
         c = check_spec(spec, robot, dt, steps)
         s, rob = c.spec, c.robot
+        starts = _start_warnings(c)
+        if as_json:
+            from stlctl.api.jsonout import dumps
+            from stlctl.api.scripting import check_doc
+
+            sys.stdout.write(dumps(check_doc(c, starts), indent=2) + "\n")
+            return
         tree = Tree(f"[bold]{spec}[/bold]" + (f"  (robot {rob.name})" if rob else ""))
         stack = [tree]
         for depth, label in c.tree:
@@ -59,8 +67,22 @@ def check(
                 variables = ", ".join(f"{n}[{k}]" for n, k in b.variables)
                 table.add_row(str(i), f"[{b.a}, {b.b}]", b.label, b.kind, variables)
             out.print(table)
+        elif c.filter_note:
+            err.print("note: this safety part cannot give safety-filter rows (train and check --robot refuse it; "
+                      f"monitor is fine):\n{c.filter_note}", markup=False)
         else:
             out.print("safety: none (no safety filter rows)")
+        for v in starts:
+            err.print(f"warning: {v.message()}", markup=False)
+
+
+def _start_warnings(c: Any) -> list[Any]:
+    """With a robot: conjuncts false at t = 0 from some of 1000 initial states (stlctl/api/authoring.py)."""
+    if c.robot is None:
+        return []
+    from stlctl.api.authoring import start_violations
+
+    return start_violations(c.spec, c.robot, 1000)
 
 
 @app.command()
@@ -75,47 +97,82 @@ def monitor(
                                                "semantics) instead of non-strict.")] = False,
     nu: Annotated[float, typer.Option(help="Sharpness of the sound semantics.")] = 5.0,
     temperature: Annotated[float, typer.Option(help="Temperature of the lse semantics.")] = 10.0,
-    as_json: Annotated[bool, typer.Option("--json", help="Print a JSON list instead of a table.")] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print a JSON list instead of a table (strict JSON: "
+                                          "a non-finite robustness is null).")] = False,
+    fail_on_violation: Annotated[bool, typer.Option("--fail-on-violation", help="Exit with status 3 when some "
+                                                    "trace does not satisfy the spec.")] = False,
 ) -> None:
     """Robustness of recorded traces. Without a robot, each CSV column is a scalar signal named by its
-    header (``p.x, p.y`` or ``p[0], p[1]`` form a vector ``p``); with a robot, the columns are its states."""
+    header (``p.x, p.y`` or ``p[0], p[1]`` form a vector ``p``); with a robot, the columns are its states.
+    Exit status: 0 ok, 1 bad input, 2 usage, 3 a violation (with --fail-on-violation)."""
     with boundary():
-        from stlctl.api.specs import monitor as monitor_traces
-
-        results = monitor_traces(spec, traces, robot, dt, semantics.value, strict_until, nu, temperature)
+        results = _monitor(spec, traces, robot, dt, semantics.value, strict_until, nu, temperature)
         if as_json:
-            sys.stdout.write(json.dumps([{"trace": str(r.path), "robustness": r.robustness,
-                                          "satisfied": r.satisfied} for r in results], indent=2) + "\n")
-            return
-        table = Table(title=f"{spec}  ({semantics.value} robustness)", title_justify="left")
-        for col, just in (("trace", "left"), ("samples", "right"), ("robustness", "right"),
-                          ("satisfied", "center")):
-            table.add_column(col, justify=just)  # type: ignore[arg-type]
-        for r in results:
-            mark = "[green]yes[/green]" if r.satisfied else "[red]no[/red]"
-            table.add_row(str(r.path), str(r.samples), f"{r.robustness:+.6g}", mark)
-        out.print(table)
-        out.print(f"{sum(r.satisfied for r in results)} of {len(results)} traces satisfy the spec")
+            from stlctl.api.jsonout import dumps
+            from stlctl.api.scripting import monitor_doc
+
+            sys.stdout.write(dumps(monitor_doc(results), indent=2) + "\n")
+        else:
+            _monitor_table(spec, semantics.value, results)
+    if fail_on_violation and not all(r.satisfied for r in results):
+        from stlctl.api.scripting import EXIT_VIOLATION
+
+        raise typer.Exit(EXIT_VIOLATION)
+
+
+def _monitor(spec: Path, traces: list[Path], robot: str | None, dt: float | None, semantics: str,
+             strict_until: bool, nu: float, temperature: float) -> list[Any]:
+    """The numpy path (no torch import) for classical robustness without a robot, else the engine."""
+    if robot is None and semantics == "classical":
+        from stlctl.api.scripting import fast_monitor
+        from stlctl.resources import find_spec
+
+        return fast_monitor(find_spec(spec) or spec, traces, dt, strict_until)
+    from stlctl.api.specs import monitor as monitor_traces
+
+    return monitor_traces(spec, traces, robot, dt, semantics, strict_until, nu, temperature)
+
+
+def _monitor_table(spec: Path, semantics: str, results: list[Any]) -> None:
+    table = Table(title=f"{spec}  ({semantics} robustness)", title_justify="left")
+    for col, just in (("trace", "left"), ("samples", "right"), ("robustness", "right"),
+                      ("satisfied", "center")):
+        table.add_column(col, justify=just)  # type: ignore[arg-type]
+    for r in results:
+        mark = "[green]yes[/green]" if r.satisfied else "[red]no[/red]"
+        table.add_row(str(r.path), str(r.samples), f"{r.robustness:+.6g}", mark)
+    out.print(table)
+    out.print(f"{sum(r.satisfied for r in results)} of {len(results)} traces satisfy the spec")
 
 
 @robots_app.callback(invoke_without_command=True)
-def robots_list(ctx: typer.Context) -> None:
-    """List the robot descriptors in robots/, one line each."""
+def robots_list(ctx: typer.Context, as_json: Annotated[bool, typer.Option(
+        "--json", help="Print JSON instead of a table.")] = False) -> None:
+    """List the robot descriptors (./robots, then $STLCTL_ROBOTS, then the packaged ones; the first of
+    a name wins), one line each, with where each comes from."""
     if ctx.invoked_subcommand is not None:
         return
     with boundary():
         from stlctl.api.specs import robot_list
 
+        entries = robot_list()
+        if as_json:
+            from stlctl.api.jsonout import dumps
+            from stlctl.api.scripting import robots_doc
+
+            sys.stdout.write(dumps(robots_doc(entries), indent=2) + "\n")
+            return
         table = Table(title="robots", title_justify="left")
-        for col in ("name", "system", "dt [s]", "states", "controls", "signals", "description"):
+        for col in ("name", "system", "dt [s]", "states", "controls", "signals", "from", "description"):
             table.add_column(col)
-        for entry in robot_list():
+        for entry in entries:
             r = entry.robot
             if r is None:
-                table.add_row(entry.name, "[red]invalid[/red]", "", "", "", "", entry.error or "")
+                table.add_row(entry.name, "[red]invalid[/red]", "", "", "", "", entry.origin, entry.error or "")
                 continue
             sigs = ", ".join(f"{n}({s.dim})" if s.dim > 1 else n for n, s in r.signals.items())
-            table.add_row(r.name, r.system, f"{r.dt:.4g}", str(r.n_state), str(r.n_control), sigs, entry.summary)
+            table.add_row(r.name, r.system, f"{r.dt:.4g}", str(r.n_state), str(r.n_control), sigs, entry.origin,
+                          entry.summary)
         out.print(table)
 
 

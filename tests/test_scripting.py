@@ -1,0 +1,147 @@
+"""The command line for scripts: --json (strict), exit codes, packaged names, fast start, check's aids."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from stlctl.cli import app
+from stlctl.resources import PACKAGED_SPECS
+
+EX = PACKAGED_SPECS / "examples"
+
+
+def run(*args: object) -> object:
+    return CliRunner().invoke(app, [str(a) for a in args])
+
+
+def test_check_json_by_packaged_name() -> None:
+    r = run("check", "point_mass_reach", "--robot", "point_mass", "--json")
+    assert r.exit_code == 0, r.output
+    doc = json.loads(r.stdout)
+    assert doc["robot"] == "point_mass" and doc["horizon"] == 20 and doc["samples_needed"] == 21
+    assert doc["signals"] == {"p": 2} and doc["dt"] == 0.25
+    assert [b["class"] for b in doc["barriers"]] == ["convex quadratic"] + ["affine"] * 4
+    assert doc["start_violations"] == []          # the packaged spec fits the robot's starts
+
+
+def test_check_warns_about_conjuncts_false_at_the_start(tmp_path: Path) -> None:
+    spec = tmp_path / "low.stl"
+    spec.write_text("region goal = ball([1.2, 0.0], 0.3)\ntask = F[0, 4s] (p in goal)\n"
+                    "safety = G[0, 5s] (p.x >= -1.5)\n")
+    r = run("check", spec, "--robot", "point_mass")
+    assert r.exit_code == 0, r.output
+    line = [ln for ln in r.output.splitlines() if ln.startswith("warning:")]
+    assert len(line) == 1 and "G[0, 5s] (p.x >= -1.5) is violated at t = 0 from" in line[0]
+    pct = float(line[0].split(" from ")[1].split("%")[0])
+    assert 15 < pct < 35                           # px ~ U[-1.6, -1.2]: a quarter below -1.5
+    doc = json.loads(run("check", spec, "--robot", "point_mass", "--json").stdout)
+    assert doc["start_violations"][0]["fraction"] == pytest.approx(pct / 100, abs=0.006)
+
+
+def test_filter_restriction_only_with_a_robot(tmp_path: Path) -> None:
+    spec = tmp_path / "s.stl"
+    spec.write_text("task = G[0, 2] (x > 1)\nsafety = G[0,2] (abs(x) <= 1)")
+    r = run("check", spec)
+    assert r.exit_code == 0, r.output
+    assert "cannot give safety-filter rows" in r.output and "not affine or quadratic" in r.output
+    box = tmp_path / "box.stl"
+    box.write_text("region obs = box([0, 0], [1, 1])\ntask = F[0, 5] (p.x >= 1.5)\nsafety = G[0, 5] (p not in obs)")
+    r = run("check", box, "--robot", "point_mass")
+    assert r.exit_code == 1 and "box.stl:3:19" in r.output and "stlctl monitor` takes any formula" in r.output
+    csv = tmp_path / "t.csv"
+    csv.write_text("p.x,p.y\n" + "".join(f"{0.5 * k},-1\n" for k in range(7)))
+    r = run("monitor", box, csv, "--json")
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)[0]["satisfied"] is True
+
+
+def test_monitor_exit_codes_and_strict_json(tmp_path: Path) -> None:
+    traces = [EX / "heater_ok.csv", EX / "heater_overshoot.csv"]
+    r = run("monitor", EX / "temperature.stl", *traces, "--fail-on-violation")
+    assert r.exit_code == 3 and "1 of 2 traces satisfy" in r.output
+    r = run("monitor", EX / "temperature.stl", traces[0], "--fail-on-violation")
+    assert r.exit_code == 0
+    r = run("monitor", EX / "temperature.stl", *traces)
+    assert r.exit_code == 0                        # without the flag a violation is not an error
+    r = run("monitor", tmp_path / "none.stl", traces[0])
+    assert r.exit_code == 1
+    r = run("monitor", EX / "temperature.stl", traces[0], "--no-such-option")
+    assert r.exit_code == 2
+    # a robustness that overflows to inf is null in the JSON, never Infinity
+    spec, csv = tmp_path / "big.stl", tmp_path / "big.csv"
+    spec.write_text("task = G[0, 1] (x * x >= 1)")
+    csv.write_text("x\n1e200\n1e200\n")
+    r = run("monitor", spec, csv, "--json")
+    assert r.exit_code == 0, r.output
+    assert "Infinity" not in r.stdout and "NaN" not in r.stdout
+    doc = json.loads(r.stdout)
+    assert doc[0]["robustness"] is None and doc[0]["satisfied"] is True
+    r = run("monitor", spec, csv, "--json", "--semantics", "sound")   # inf - inf: refused, not printed
+    assert r.exit_code == 1 and "undefined (NaN)" in r.output
+
+
+def test_the_numpy_monitor_gives_the_engines_results(tmp_path: Path) -> None:
+    from stlctl.api.scripting import fast_monitor
+    from stlctl.monitor import monitor_traces
+
+    cases = [(EX / "temperature.stl", sorted(EX.glob("heater_*.csv"))),
+             (EX / "planar_reach.stl", sorted(EX.glob("planar_*.csv")))]
+    touch = tmp_path / "touch.csv"                    # robustness exactly 0: the verdict decides
+    touch.write_text("x\n1\n1\n")
+    spec = tmp_path / "ge.stl"
+    spec.write_text("task = G[0, 1] (x >= 1)")
+    cases.append((spec, [touch]))
+    for spec_path, traces in cases:
+        fast, ref = fast_monitor(spec_path, traces), monitor_traces(spec_path, traces)
+        assert [(r.path, r.samples, r.satisfied, r.boundary) for r in fast] == \
+               [(r.path, r.samples, r.satisfied, r.boundary) for r in ref]
+        for a, b in zip(fast, ref, strict=True):
+            assert a.robustness == pytest.approx(b.robustness, abs=1e-12)
+    assert fast[0].boundary and fast[0].satisfied
+    short = tmp_path / "short.csv"
+    short.write_text("temp,power\n20,0\n")
+    with pytest.raises(Exception, match="1 samples, but the formula needs 21") as e1:
+        fast_monitor(EX / "temperature.stl", [short])
+    with pytest.raises(Exception, match="1 samples, but the formula needs 21") as e2:
+        monitor_traces(EX / "temperature.stl", [short])
+    assert str(e1.value) == str(e2.value)
+
+
+def test_robots_json_says_where_each_comes_from(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    src = (PACKAGED_SPECS.parent / "robots" / "point_mass.yaml").read_text()
+    (mine / "pm2.yaml").write_text(src.replace("name: point_mass", "name: pm2"))
+    monkeypatch.setenv("STLCTL_ROBOTS", str(mine))
+    monkeypatch.chdir(tmp_path)
+    r = run("robots", "--json")
+    assert r.exit_code == 0, r.output
+    doc = {d["name"]: d for d in json.loads(r.stdout)}
+    assert doc["pm2"]["from"] == "$STLCTL_ROBOTS" and doc["baxter"]["from"] == "packaged"
+    assert doc["point_mass"]["signals"] == {"p": 2, "v": 2} and doc["point_mass"]["valid"] is True
+    r = run("robots")
+    assert r.exit_code == 0 and "pm2" in r.output and "from" in r.output  # the table's column of origins
+
+
+def test_check_and_monitor_start_without_torch() -> None:
+    """Fast start: the robot-free check and monitor never import torch (it costs ~1.7 s here)."""
+    probe = ("import sys, runpy; sys.argv = ['stlctl'] + sys.argv[1:]\n"
+             "try:\n    runpy.run_module('stlctl', run_name='__main__')\n"
+             "except SystemExit as e:\n    code = e.code\n"
+             "print('TORCH' if 'torch' in sys.modules else 'NO-TORCH')")
+    for args in (["check", EX / "temperature.stl"],
+                 ["monitor", EX / "planar_reach.stl", EX / "planar_arc.csv", EX / "planar_straight.csv", "--json"]):
+        t0 = time.perf_counter()
+        res = subprocess.run([sys.executable, "-c", probe, *map(str, args)], capture_output=True, text=True,
+                             timeout=60, env={**os.environ, "OMP_NUM_THREADS": "1"})
+        wall = time.perf_counter() - t0
+        assert res.stdout.strip().endswith("NO-TORCH"), res.stdout[-500:] + res.stderr[-2000:]
+        assert wall < 10  # the <= 1 s goal is measured by benchmarks/startup.py, not on a shared CI box
