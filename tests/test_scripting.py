@@ -145,3 +145,65 @@ def test_check_and_monitor_start_without_torch() -> None:
         wall = time.perf_counter() - t0
         assert res.stdout.strip().endswith("NO-TORCH"), res.stdout[-500:] + res.stderr[-2000:]
         assert wall < 10  # the <= 1 s goal is measured by benchmarks/startup.py, not on a shared CI box
+
+
+TINY = ["--set", "n_init_runs=8", "--set", "runs_per_cycle=2", "--set", "eval_episodes=4",
+        "--set", "model.max_epochs=5", "--set", "policy.layers=1", "--set", "policy.width=8",
+        "--set", "improve.n_rollouts=16", "--set", "improve.max_iterations=5", "--set", "improve.min_iterations=1",
+        "--set", "improve.val_size=8", "--set", "improve.val_every=1"]
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    run_dir = tmp_path_factory.mktemp("scripting") / "run"
+    r = run("train", "point_mass_reach", "--robot", "point_mass", "--run", run_dir, "--cycles", "1", "--seed", "1",
+            *TINY)
+    assert r.exit_code == 0, r.output
+    return run_dir
+
+
+def test_eval_out_keeps_episodes_that_monitor_reads_back(tiny_run: Path, tmp_path: Path) -> None:
+    out_dir = tmp_path / "ev"
+    r = run("eval", tiny_run, "--episodes", "3", "--out", out_dir, "--json")
+    assert r.exit_code == 0, r.output
+    summary = json.loads(r.stdout)
+    doc = json.loads((out_dir / "episodes.json").read_text())
+    assert set(doc["modes"]) == {"cbf", "no_cbf"} and doc["horizon"] == 20
+    for mode, rows in doc["modes"].items():
+        assert len(rows) == 3
+        n_ok = sum(row["satisfied"] for row in rows)
+        assert summary[mode]["success_rate"] == pytest.approx(n_ok / 3)
+        for row in rows:
+            assert len(row["x0"]) == 4 and -1.6 <= row["x0"][0] <= -1.2
+            assert set(row) >= {"robustness", "unsafe", "estop_step", "corrected_steps", "max_correction"}
+            csv = out_dir / row["csv"]
+            back = json.loads(run("monitor", tiny_run / "spec.stl", csv, "--json").stdout)[0]
+            assert back["samples"] == 21
+            assert back["robustness"] == pytest.approx(row["robustness"], abs=1e-9)
+        if mode == "no_cbf":
+            assert all(row["filter_steps"] == 0 for row in rows)
+    r = run("report", tiny_run, "--episodes", out_dir)
+    assert r.exit_code == 0, r.output
+    n_failed = sum(not row["satisfied"] for rows in doc["modes"].values() for row in rows)
+    assert f"failed episodes in {out_dir}: {n_failed}" in r.output
+    rj = json.loads(run("report", tiny_run, "--episodes", out_dir, "--json").stdout)
+    assert len(rj["failed_episodes"]) == n_failed
+    assert rj["runs"][0]["seed"] == 1 and rj["runs"][0]["cycles"][0]["cycle"] == 1
+    assert run("report", tiny_run, "--episodes", tmp_path / "nothing").exit_code == 1
+
+
+def test_settings_and_eval_json_are_strict(tiny_run: Path) -> None:
+    r = run("settings", "--robot", "point_mass", "--json")
+    assert r.exit_code == 0, r.output
+    rows = json.loads(r.stdout)
+    assert any(row["key"] == "improve.n_rollouts" for row in rows)
+    assert "Infinity" not in r.stdout and "NaN" not in r.stdout
+
+
+def test_collect_needs_no_spec_for_an_existing_run(tiny_run: Path, tmp_path: Path) -> None:
+    n_before = len(list((tiny_run / "data").iterdir()))
+    r = run("collect", "--run", tiny_run)
+    assert r.exit_code == 0, r.output
+    assert f"{n_before} system runs" in r.output.replace("\n", "")   # a finished cycle: nothing to collect
+    r = run("collect", "--run", tmp_path / "new", "--robot", "point_mass")
+    assert r.exit_code == 1 and "a new run needs a SPEC" in r.output

@@ -110,3 +110,20 @@ def monitor_doc(results: list[Any]) -> list[dict[str, Any]]:
     """``stlctl monitor --json``: per trace its robustness (null if not finite) and verdict."""
     return [{"trace": str(r.path), "samples": r.samples, "robustness": r.robustness, "satisfied": bool(r.satisfied)}
             for r in results]
+
+
+def report_doc(run_dirs: list[Path]) -> list[dict[str, Any]]:
+    """``stlctl report --json``: per run its seed, every cycle's evaluation and the wall time per phase."""
+    from stlctl.loop.report import cycle_rows
+    from stlctl.runs import RunDir
+
+    out = []
+    for path in run_dirs:
+        run = RunDir.open(path)
+        secs: dict[str, float] = {}
+        for m in run.metrics():
+            if m.get("event") == "step":
+                secs[m["step"]] = secs.get(m["step"], 0.0) + float(m["seconds"])
+        out.append({"run": str(run.path), "seed": (run.config().get("train") or {}).get("seed"),
+                    "cycles": [rec.as_dict() for rec in cycle_rows(run)], "wall_seconds": secs})
+    return out

@@ -49,10 +49,12 @@ def settings_rows(robot: str | Path | None = None, overrides: dict[str, Any] | N
 def new_run(spec_path: Path, robot: str | Path, run_dir: Path | None = None,
             overrides: dict[str, Any] | None = None, force: bool = False,
             progress: Progress | None = None) -> RunContext:
-    """A new run directory for ``spec_path`` on ``robot`` (nothing is trained yet)."""
+    """A new run directory for ``spec_path`` (a file or a packaged spec's name) on ``robot``."""
     from stlctl.loop.config import to_dict
+    from stlctl.resources import find_spec
     from stlctl.runs import RUNS_DIR, RunDir, default_run_name
 
+    spec_path = find_spec(spec_path) or Path(spec_path)
     rob = load_robot(robot)
     cfg = run_settings(rob, overrides)
     spec = load_spec(spec_path, rob, max_steps=cfg.run_steps or None)
@@ -67,11 +69,14 @@ def open_run(run_dir: Path, progress: Progress | None = None) -> RunContext:
     return RunContext.open(run_dir, progress)
 
 
-def open_or_new_run(spec_path: Path, robot: str | Path | None, run_dir: Path | None,
+def open_or_new_run(spec_path: Path | None, robot: str | Path | None, run_dir: Path | None,
                     overrides: dict[str, Any] | None = None, progress: Progress | None = None) -> RunContext:
-    """``run_dir`` if it is a run directory already, else a new one (which needs ``robot``)."""
+    """``run_dir`` if it is a run directory already (no spec needed), else a new one (which needs the spec
+    and ``robot``)."""
     if run_dir is not None and (run_dir / "state.json").exists():
         return open_run(run_dir, progress)
+    if spec_path is None:
+        raise SettingsError("a new run needs a SPEC (or --run naming an existing run directory)")
     if robot is None:
         raise SettingsError("--robot is required for a new run")
     return new_run(spec_path, robot, run_dir, overrides, progress=progress)

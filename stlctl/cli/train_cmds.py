@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 from typing import Annotated, Any
@@ -68,7 +67,8 @@ def train(
 
 @app.command()
 def collect(
-    spec: Annotated[Path, typer.Argument(help="The .stl file.")],
+    spec: Annotated[Path | None, typer.Argument(help="The .stl file (not needed when --run names an existing "
+                                                     "run).")] = None,
     robot: RobotOpt = None,
     run_dir: Annotated[Path | None, typer.Option("--run", help="Run directory to create or continue.")] = None,
     seed: Annotated[int | None, typer.Option(help="Seed of everything.")] = None,
@@ -115,6 +115,9 @@ def eval_cmd(
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")] = False,
     workers: Annotated[int | None, typer.Option(help="Worker processes (0 = automatic, 1 = none; default: the "
                                                      "run's eval_workers). The numbers do not depend on it.")] = None,
+    out_dir: Annotated[Path | None, typer.Option("--out", help="Keep every episode here: episodes.json (initial "
+                                                 "state, robustness, satisfied, unsafe, e-stop, filter corrections) "
+                                                 "and one CSV per episode that stlctl monitor reads.")] = None,
 ) -> None:
     """Success / unsafe / mean robustness on the system, with and without the CBF filter. When this is
     the run's next step (the cycle's evaluation with the run's number of episodes), it is recorded as it."""
@@ -123,27 +126,62 @@ def eval_cmd(
 
         with progress_bars() as prog:
             ctx = api.open_run(run_dir, prog)
-            rec, recorded = api.evaluate_run(ctx, cycle, episodes, workers)
+            if out_dir is not None:
+                from stlctl.api.results import evaluate_to
+
+                rec, recorded = evaluate_to(ctx, out_dir, cycle, episodes, workers), False
+            else:
+                rec, recorded = api.evaluate_run(ctx, cycle, episodes, workers)
         if as_json:
-            sys.stdout.write(json.dumps(eval_json(rec), indent=2) + "\n")
+            from stlctl.api.jsonout import dumps
+
+            sys.stdout.write(dumps(eval_json(rec), indent=2) + "\n")
             return
         n = episodes or ctx.cfg.eval_episodes
         out.print(eval_table(rec, f"{ctx.run.path} cycle {rec.cycle}: {n} initial states; {rec.system_runs} "
                                   f"system runs, {rec.transitions} transitions"))
         if recorded:
             out.print(f"recorded as step eval:{rec.cycle}", soft_wrap=True)
+        if out_dir is not None:
+            out.print(f"episodes: {out_dir}/episodes.json and one CSV each (stlctl report {run_dir} --episodes "
+                      f"{out_dir} lists the failed ones)", soft_wrap=True)
 
 
 @app.command("report")
 def report_cmd(
     runs: Annotated[list[Path], typer.Argument(help="Run directories (e.g. the same task with several seeds).")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON (every cycle's evaluation, wall time per "
+                                          "phase) instead of Markdown.")] = False,
+    episodes_dir: Annotated[Path | None, typer.Option("--episodes", help="An `stlctl eval --out` directory: also "
+                                                      "list its failed episodes and their CSVs.")] = None,
 ) -> None:
     """Per-cycle tables (Markdown, the paper's Table I form) of one or more runs, their wall time per
     phase and step latencies, and their spread across runs (seeds)."""
     with boundary():
         from stlctl.api.training import report_text
 
+        if as_json:
+            from stlctl.api.jsonout import dumps
+            from stlctl.api.scripting import report_doc
+
+            doc = report_doc(runs)
+            if episodes_dir is not None:
+                from stlctl.api.results import failed_episodes
+
+                doc = {"runs": doc, "failed_episodes": failed_episodes(episodes_dir)}
+            sys.stdout.write(dumps(doc, indent=2) + "\n")
+            return
+
         out.print(report_text(runs), markup=False, soft_wrap=True)
+        if episodes_dir is not None:
+            from stlctl.api.results import failed_episodes
+
+            failed = failed_episodes(episodes_dir)
+            out.print(f"\nfailed episodes in {episodes_dir}: {len(failed)}", markup=False, soft_wrap=True)
+            for f in failed:
+                why = "e-stop" if f["estop_step"] is not None else ("unsafe" if f["unsafe"] else "task not met")
+                out.print(f"  {f['mode']} #{f['episode']}: robustness {f['robustness']:+.4g} ({why}): {f['csv']}",
+                          markup=False, soft_wrap=True)
 
 
 @app.command("settings")
@@ -163,6 +201,8 @@ def settings_cmd(
         if as_json:
             doc = [{"key": r.key, "value": r.value, "default": r.default, "help": r.help}
                    for r in rows if r.changed or not changed]
-            sys.stdout.write(json.dumps(doc, indent=2) + "\n")
+            from stlctl.api.jsonout import dumps
+
+            sys.stdout.write(dumps(doc, indent=2) + "\n")
             return
         out.print(settings_table(rows, changed))
