@@ -207,3 +207,14 @@ def test_collect_needs_no_spec_for_an_existing_run(tiny_run: Path, tmp_path: Pat
     assert f"{n_before} system runs" in r.output.replace("\n", "")   # a finished cycle: nothing to collect
     r = run("collect", "--run", tmp_path / "new", "--robot", "point_mass")
     assert r.exit_code == 1 and "a new run needs a SPEC" in r.output
+
+
+def test_specs_lists_names_with_their_origin(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    (tmp_path / "specs").mkdir()
+    (tmp_path / "specs" / "point_mass_reach.stl").write_text("task = F[0, 2] (x >= 1)")   # shadows the packaged
+    monkeypatch.chdir(tmp_path)
+    doc = {d["name"]: d for d in json.loads(run("specs", "--json").stdout)}
+    assert doc["point_mass_reach"]["from"] == "./specs"
+    assert doc["examples/temperature"]["from"] == "packaged"
+    r = run("check", "point_mass_reach", "--json")                 # the local one wins
+    assert r.exit_code == 0 and json.loads(r.stdout)["horizon"] == 2

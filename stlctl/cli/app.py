@@ -52,7 +52,7 @@ def _print_version(value: bool) -> None:
 
 
 # Commands that never need torch: importing it would cost ~1.7 s of their start (fast start).
-NO_TORCH = frozenset({"check", "monitor", "robots", "settings"})
+NO_TORCH = frozenset({"check", "monitor", "robots", "settings", "specs"})
 
 
 @app.callback()
