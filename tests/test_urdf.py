@@ -215,3 +215,44 @@ def test_relative_urdf_path_and_default_joints(tmp_path):
     robot = load_robot(_write(tmp_path, data))
     assert robot.extra["joints"] == tuple(f"lbr_iiwa_joint_{i}" for i in range(1, 8))
     assert robot.extra["urdf"] == tmp_path / "arm.urdf"
+
+
+INERTIAL = '<inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>'
+TOY = f"""<robot name="toy">
+  <link name="base"/>
+  <link name="a">{INERTIAL}</link>
+  <link name="b">{INERTIAL}</link>
+  <link name="c">{INERTIAL}</link>
+  <link name="tip"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="a"/>
+    <origin xyz="0.1 0 0.2" rpy="0.3 -0.2 0.1"/><axis xyz="1 1 0"/>
+    <limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
+  <joint name="j2" type="continuous"><parent link="a"/><child link="b"/>
+    <origin xyz="0 0.3 0" rpy="0 1.0 0"/><axis xyz="0 -1 0"/></joint>
+  <joint name="j3" type="prismatic"><parent link="b"/><child link="c"/>
+    <origin xyz="0.2 0 0"/><axis xyz="0.3 0.4 0.5"/><limit lower="-0.5" upper="0.5" effort="1" velocity="1"/></joint>
+  <joint name="fix" type="fixed"><parent link="c"/><child link="tip"/><origin xyz="0 0 0.1" rpy="0.5 0 0"/></joint>
+</robot>"""
+
+
+def test_fk_general_axes_against_pybullet(tmp_path):
+    """Axes that are not +-z (Rodrigues' formula), a continuous joint, an oblique prismatic axis
+    that is not of unit length (PyBullet moves by q * axis as written)."""
+    path = tmp_path / "toy.urdf"
+    path.write_text(TOY)
+    model = parse_urdf(path)
+    kin = Kinematics(model, ["j1", "j2", "j3"])
+    qs = np.random.default_rng(5).uniform([-2, -4, -0.5], [2, 4, 0.5], size=(50, 3))
+    cid = pb.connect(pb.DIRECT)
+    try:
+        body = pb.loadURDF(str(path), useFixedBase=True, physicsClientId=cid)
+        for link_index, name in enumerate(("a", "b", "c", "tip")):
+            pos, rot = kin.link_pose(torch.as_tensor(qs), name)
+            for k, q in enumerate(qs):
+                for j, v in enumerate(q):
+                    pb.resetJointState(body, j, v, physicsClientId=cid)
+                s = pb.getLinkState(body, link_index, computeForwardKinematics=True, physicsClientId=cid)
+                assert np.abs(pos[k].numpy() - s[4]).max() < 1e-6
+                assert np.abs(rot[k].numpy() - np.reshape(pb.getMatrixFromQuaternion(s[5]), (3, 3))).max() < 1e-6
+    finally:
+        pb.disconnect(cid)

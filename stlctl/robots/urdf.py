@@ -3,8 +3,9 @@
 The chain is read from the same file PyBullet simulates, so the signals a spec mentions and the
 simulated arm cannot drift apart. Every joint contributes its fixed origin ``[R(rpy) | xyz]``
 (URDF fixed-axis roll-pitch-yaw, ``R = Rz(yaw) Ry(pitch) Rx(roll)``) followed by its motion about
-the unit ``axis`` in the child frame: a rotation by ``q`` (revolute, continuous; Rodrigues'
-formula) or a translation by ``q`` (prismatic); fixed joints only have the origin. A link's frame
+the ``axis`` in the child frame: a rotation by ``q`` about the normalised axis (revolute,
+continuous; Rodrigues' formula) or a translation by ``q * axis`` (prismatic; PyBullet does not
+normalise a prismatic axis, so neither does this model); fixed joints only have the origin. A link's frame
 in the world is ``T_base * prod(T_origin_i * T_motion_i(q_i))`` over the joints from the root.
 
 :class:`Kinematics` evaluates these products on joint-angle batches ``(..., n)`` (or states
@@ -51,7 +52,7 @@ class Joint:
     child: str
     rot: np.ndarray      # origin rotation (3, 3): x_parent = rot @ x_child + xyz
     xyz: np.ndarray      # origin translation (3,)
-    axis: np.ndarray     # unit axis in the child frame (3,)
+    axis: np.ndarray     # axis in the child frame (3,): unit for rotations, as written for prismatic
     lower: float         # limits (-inf/inf for continuous or unlimited)
     upper: float
     effort: float
@@ -118,7 +119,7 @@ def _joint(el: ET.Element) -> Joint:
     lower = float(lim.get("lower", 0.0)) if limited else -math.inf
     upper = float(lim.get("upper", 0.0)) if limited else math.inf
     return Joint(name, kind, parent.get("link", ""), child.get("link", ""), rpy_matrix(*rpy), xyz,
-                 axis / norm if norm > 0 else axis, lower, upper,
+                 axis if kind == "prismatic" or norm == 0 else axis / norm, lower, upper,
                  float(lim.get("effort", math.inf)) if lim is not None else math.inf,
                  float(dyn.get("damping", 0.0)) if dyn is not None else 0.0)
 
@@ -164,6 +165,7 @@ class Kinematics:
         self.held = {name: float(v) for name, v in (held or {}).items()}
         self.base = (rpy_matrix(*base_rpy), np.asarray(base_xyz, dtype=np.float64))
         self._steps: dict[str, tuple[_Step, ...]] = {}
+        self._tensors: dict[tuple[str, torch.dtype, str], list[tuple[torch.Tensor, ...]]] = {}
 
     @property
     def n(self) -> int:
@@ -205,18 +207,30 @@ class Kinematics:
         shape = x.shape[:-1]
         rot = torch.eye(3, **kw).expand(*shape, 3, 3)
         pos = torch.zeros(3, **kw).expand(*shape, 3)
-        for st in self.steps(link):
-            pos = pos + rot @ torch.as_tensor(st.xyz, **kw)
-            rot = rot @ torch.as_tensor(st.rot, **kw)
+        for st, (xyz, r0, axis) in zip(self.steps(link), self._constants(link, x.dtype, x.device), strict=True):
+            pos = pos + rot @ xyz
+            rot = rot @ r0
             if st.kind == "none":
                 continue
             q = x[..., st.index] if st.index >= 0 else torch.full(shape, st.held, **kw)
-            axis = torch.as_tensor(st.axis, **kw)
             if st.kind == "prismatic":
                 pos = pos + (rot @ axis) * q[..., None]
+            elif abs(st.axis[2]) == 1.0:  # about +-z (most arms): R @ Rz(+-q) column by column
+                c, s = torch.cos(q)[..., None], torch.sin(q)[..., None] * float(st.axis[2])
+                cx, cy = rot[..., :, 0], rot[..., :, 1]
+                rot = torch.stack((c * cx + s * cy, c * cy - s * cx, rot[..., :, 2]), dim=-1)
             else:
                 rot = rot @ _axis_rotation(axis, q)
         return pos, rot
+
+    def _constants(self, link: str, dtype: torch.dtype, device: torch.device) -> list[tuple[torch.Tensor, ...]]:
+        """The chain's fixed translations, rotations and axes as tensors, cached per dtype and device."""
+        key = (link, dtype, str(device))
+        if key not in self._tensors:
+            kw = {"dtype": dtype, "device": device}
+            self._tensors[key] = [(torch.as_tensor(st.xyz, **kw), torch.as_tensor(st.rot, **kw),
+                                   torch.as_tensor(st.axis, **kw)) for st in self.steps(link)]
+        return self._tensors[key]
 
 
 def _axis_rotation(axis: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
