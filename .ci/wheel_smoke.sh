@@ -38,17 +38,35 @@ export OMP_NUM_THREADS=1
 step "stlctl robots"
 "$V/stlctl" robots | tee robots.txt
 grep -q point_mass robots.txt
-step "stlctl check (packaged spec)"
-SPEC="$("$V/python" -c "from stlctl.resources import find_spec; print(find_spec('point_mass_reach'))")"
-"$V/stlctl" check "$SPEC" --robot point_mass
+step "stlctl specs; check a packaged spec by name"
+"$V/stlctl" specs | grep -q point_mass_reach
+"$V/stlctl" check point_mass_reach --robot point_mass
+"$V/stlctl" check point_mass_reach --robot point_mass --json > check.json
+"$V/python" -c "import json; d = json.load(open('check.json')); assert d['horizon'] == 20, d"
+"$V/stlctl" monitor examples/temperature "$("$V/python" -c "from stlctl.resources import find_spec; \
+print(find_spec('examples/temperature').parent / 'heater_ok.csv')")" --fail-on-violation
 step "python -m stlctl"
 "$V/python" -m stlctl --help >/dev/null
 step "tiny train"
-"$V/stlctl" train "$SPEC" --robot point_mass --run run --cycles 1 --seed 0 \
+"$V/stlctl" train point_mass_reach --robot point_mass --run run --cycles 1 --seed 0 \
   --set n_init_runs=8 --set runs_per_cycle=2 --set eval_episodes=4 --set model.max_epochs=5 \
   --set policy.layers=1 --set policy.width=8 --set improve.n_rollouts=16 --set improve.max_iterations=5 \
   --set improve.min_iterations=1 --set improve.val_size=8 --set improve.val_every=1
 step "eval"
 "$V/stlctl" eval run --episodes 4 --json > eval.json
 "$V/python" -c "import json; d = json.load(open('eval.json')); assert 'cbf' in d and 'no_cbf' in d, d; print(d['cbf'])"
+step "export, and run the export with torch blocked"
+"$V/stlctl" export run --out ctrl
+"$V/python" - <<'PY'
+import sys
+sys.modules["torch"] = None                       # any import of torch fails from here on
+sys.path.insert(0, "ctrl")
+import numpy as np
+from stlctl_controller import Controller
+c = Controller.load("ctrl")
+c.reset()
+u = c.act(np.array([-1.4, 0.0, 0.0, 0.0]))
+assert u.shape == (2,) and np.all(np.abs(u) <= 1.0), u
+print("exported controller:", u, c.last_info["filtered"])
+PY
 step "done"
