@@ -148,3 +148,39 @@ def test_system_checks_run_at_load_without_starting_the_simulation(tmp_path):
         load_robot(_write(tmp_path, _edit(FLEET, "init.robots", [{"box": {"lo": [0, 0], "hi": [0, 1]}}])))
     with pytest.raises(DescriptorError, match=r"params\.damping: expected a number >= 0"):
         load_robot(_write(tmp_path, _edit(GOOD, "params", {"damping": -1})))
+
+
+def test_system_hooks_add_keys_and_maps(tmp_path):
+    """A system's own top-level keys (``descriptor_keys``), checked by ``validate_extra`` before the
+    signals, and its own maps (``descriptor_signal_maps``), which see the validated keys."""
+    import torch
+
+    from stlctl.robots.point_mass import PointMass
+    from stlctl.robots.system import SignalMap, register_system
+
+    def scaled(ctx, index=0):  # noqa: ANN001, ANN202 - a map made from the descriptor's own key
+        k = ctx.extra["gain"]
+        return 1, lambda x: k * x[..., index:index + 1]
+
+    @register_system("hooked_point_mass")
+    class Hooked(PointMass):
+        descriptor_keys = ("gain",)
+
+        @classmethod
+        def validate_extra(cls, ctx):  # noqa: ANN001, ANN206
+            if not isinstance(ctx.extra.get("gain"), (int, float)):
+                raise DescriptorError(ctx.path, "gain", "expected a number")
+            return {"gain": 2.0 * ctx.extra["gain"]}
+
+        @classmethod
+        def descriptor_signal_maps(cls, ctx):  # noqa: ANN001, ANN206
+            return {"scaled": SignalMap("scaled", scaled, "gain * state[index]")}
+
+    data = {**GOOD, "system": "hooked_point_mass", "gain": 1.5, "signals": {"s": {"map": "scaled", "index": 1}}}
+    robot = load_robot(_write(tmp_path, data))
+    assert robot.extra == {"gain": 3.0}
+    assert torch.equal(robot.signals["s"].fn(torch.tensor([[0.0, 2.0, 0.0, 0.0]])), torch.tensor([[6.0]]))
+    assert "gain: expected a number" in _error(tmp_path, {**data, "gain": "big"})
+    assert "gain: unknown key" in _error(tmp_path, {**GOOD, "gain": 1.5})  # not a key of point_mass
+    msg = _error(tmp_path, {**data, "signals": {"s": {"map": "scaled", "axis": 1}}})
+    assert "signals.s: bad arguments for map 'scaled'" in msg

@@ -75,5 +75,5 @@ def test_xarm_descriptor_checks_and_trains(tmp_path):
     trained = _stlctl("train", "reach.stl", "--robot", "xarm6.yaml", "--cycles", "1", "--seed", "1",
                       "--run", "run", *sets, cwd=tmp_path)
     assert trained.returncode == 0, trained.stdout[-2000:] + trained.stderr[-3000:]
-    state = json.loads((tmp_path / "run" / "state.json").read_text())
-    assert state, "the run directory records its progress"
+    done = json.loads((tmp_path / "run" / "state.json").read_text())["done"]
+    assert "eval:1" in done, done  # the one cycle ran to its evaluation

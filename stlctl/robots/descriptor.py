@@ -24,6 +24,12 @@ Format::
     scene: {...}                  # system-specific
     params: {...}                 # system-specific
     train: {...}                  # learning defaults for this robot
+
+A system class may extend the format (all optional): ``descriptor_keys`` (its own top-level keys,
+e.g. the URDF arm's ``urdf`` and ``joints``; unknown to other systems), ``validate_extra(ctx)``
+(checks them before ``init`` and ``signals`` and returns what ends up in ``RobotSpec.extra``),
+``descriptor_signal_maps(ctx)`` (maps looked up before the global ones) and
+``check_descriptor(robot)`` (last, on the whole :class:`RobotSpec`).
 """
 
 from __future__ import annotations

@@ -2,11 +2,11 @@
 
 A :class:`System` is a physics simulation the learner can only *observe*: it is reset to a
 state, given a control, and reports the next state. It never exposes its equations. Concrete
-systems (PyBullet Baxter arm, Create 2 fleet, ...) register themselves under a name that robot
+systems (URDF arms in PyBullet, Create 2 fleet, ...) register themselves under a name that robot
 descriptors (``robots/*.yaml``) refer to with ``system: NAME``.
 
 Signal maps are the other half of the contract: differentiable torch functions from a batch of
-states ``(..., n)`` to a signal ``(..., d)`` (for example Baxter's forward kinematics). They are
+states ``(..., n)`` to a signal ``(..., d)`` (for example an arm's forward kinematics). They are
 registered by name so a descriptor can say ``h: {map: fleet_heading, robot: 1}``. They must be pure
 torch so gradients flow from STL robustness back to the policy.
 """
