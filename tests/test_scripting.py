@@ -218,3 +218,24 @@ def test_specs_lists_names_with_their_origin(tmp_path: Path, monkeypatch: pytest
     assert doc["examples/temperature"]["from"] == "packaged"
     r = run("check", "point_mass_reach", "--json")                 # the local one wins
     assert r.exit_code == 0 and json.loads(r.stdout)["horizon"] == 2
+
+
+def test_resume_extends_a_finished_run_and_refuses_other_options(tiny_run: Path, tmp_path: Path) -> None:
+    import shutil
+
+    import yaml
+
+    run_dir = tmp_path / "run"
+    shutil.copytree(tiny_run, run_dir)
+    r = run("train", "--resume", run_dir, "--seed", "3", "--set", "cbf.alpha=0.5")
+    assert r.exit_code == 1 and "takes only --cycles" in r.output and "--seed, --set" in r.output
+    r = run("train", "--resume", run_dir, "--cycles", "0")
+    assert r.exit_code == 1 and "can extend a run, not shorten it" in r.output
+    n_data = len(list((run_dir / "data").iterdir()))
+    r = run("train", "--resume", run_dir, "--cycles", "2")
+    assert r.exit_code == 0, r.output
+    assert yaml.safe_load((run_dir / "config.yaml").read_text())["train"]["cycles"] == 2
+    assert (run_dir / "cycles" / "002" / "eval.json").is_file()
+    assert len(list((run_dir / "data").iterdir())) == n_data + 2      # cycle 1's collect (runs_per_cycle=2)
+    r = run("train", "--resume", run_dir)                             # nothing left: a no-op, not an error
+    assert r.exit_code == 0, r.output

@@ -44,7 +44,11 @@ def train(
         from stlctl.settings import SettingsError
 
         if resume is not None:
-            ctx = api.open_run(resume)
+            from stlctl.api.resume import refuse_with_resume, resume_run
+
+            refuse_with_resume(resume, SPEC=spec, **{"--robot": robot, "--run": run_dir, "--seed": seed,
+                                                     "--device": device, "--set": sets, "--force": force})
+            ctx = resume_run(resume, cycles)
         else:
             if spec is None or robot is None:
                 raise SettingsError("give a SPEC and --robot, or --resume RUN")
