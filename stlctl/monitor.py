@@ -10,6 +10,7 @@ import torch
 
 from stlctl.robots.descriptor import RobotSpec
 from stlctl.spec import Spec, load_spec
+from stlctl.spec.budget import WindowTooLargeError
 from stlctl.spec.robustness import HorizonError, compile_formula
 from stlctl.spec.verdict import compile_verdict
 from stlctl.traces import TraceError, read_trace, signal_dims_of, spec_for_trace, trace_signals
@@ -53,7 +54,10 @@ def monitor_traces(spec_path: Path, paths: list[Path], robot: RobotSpec | None =
                                f"(horizon {spec.horizon} steps)")
         signals = trace_signals(tr, robot, spec.signals)
         with torch.no_grad():
-            value = float(rob(signals)[0])
+            try:
+                value = float(rob(signals)[0])
+            except WindowTooLargeError as exc:
+                raise WindowTooLargeError(f"{spec_path}: {exc} (trace {tr.path}, {tr.length} samples)") from None
             holds = bool(boolean(signals)[0] > 0)
         if math.isnan(value):
             raise TraceError(f"{tr.path}: the robustness is undefined (NaN) on this trace: an operation of the "

@@ -12,6 +12,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 
+from stlctl.spec.budget import check_entries, chunked, needs_grad
 from stlctl.spec.predicates import Const, Env, Fn
 
 
@@ -90,31 +91,48 @@ class ImpliesNode(Node):
 class Window(Node):
     """F[a,b] / G[a,b]: ONE aggregation per window of b-a+1 samples (unfold, no loop over t)."""
 
-    def __init__(self, agg, a: int, b: int, child: Node, path: str) -> None:
+    def __init__(self, agg, a: int, b: int, child: Node, path: str, sem_name: str = "classical",
+                 where: str = "") -> None:
         super().__init__(b + child.hrz, path)
         self.agg, self.a, self.b, self.child, self.kid = agg, a, b, child, (child,)
+        # min/max over the strided view allocate nothing per window; smooth aggregations do (budget.py)
+        self.sem_name, self.where, self.streams = sem_name, where, sem_name in ("classical", "boolean")
 
     def ev(self, env: Env, n: int) -> Tensor:
         a, b = self.a, self.b
         c = _sub(env, self.kid[0], n + b)
         if a == b:  # a pure shift; every semantics' aggregation of one value is the identity
             return c[:, a : a + n]
-        return self.agg(c[:, a : n + b].unfold(-1, b - a + 1, 1))
+        W = b - a + 1
+        if self.streams:
+            return self.agg(c[:, a : n + b].unfold(-1, W, 1))
+        per_step = env.B * W
+        check_entries(n * per_step, c.dtype, f"the window [{a}, {b}]{self.where}", self.sem_name)
+        return chunked(lambda s, e: self.agg(c[:, a + s : e + b].unfold(-1, W, 1)), n, per_step, needs_grad(c))
 
 
 class UntilNode(Node):
     """``OR_k AND(psi(t+k), AND_{j<=k} phi(t+j))`` vectorised over t; prefixes per semantics."""
 
-    def __init__(self, sem, a: int, b: int, lhs: Node, rhs: Node, strict: bool, path: str) -> None:
+    def __init__(self, sem, a: int, b: int, lhs: Node, rhs: Node, strict: bool, path: str, where: str = "") -> None:
         super().__init__(b + max(lhs.hrz, rhs.hrz), path)
-        self.sem, self.a, self.b, self.strict = sem, a, b, strict
+        self.sem, self.a, self.b, self.strict, self.where = sem, a, b, strict, where
         self.lhs, self.rhs, self.kid = lhs, rhs, (lhs, rhs)
 
     def ev(self, env: Env, n: int) -> Tensor:
-        a, b, sem = self.a, self.b, self.sem
+        a, b = self.a, self.b
         lhs, rhs = self.kid
         r1 = _sub(env, lhs, n + b)
         r2 = _sub(env, rhs, n + b)
+        K = b - a + 1  # every semantics stacks (B, n, K, 2); sound's prefixes add (B, n, K, b + 1)
+        per_step = env.B * (3 * K + (K * (b + 1) if self.sem.name == "sound" else b + 1))
+        check_entries(n * per_step, r1.dtype, f"the Until interval [{a}, {b}]{self.where}", self.sem.name)
+        return chunked(lambda s, e: self._block(r1[:, s : e + b], r2[:, s : e + b], e - s), n, per_step,
+                       needs_grad(r1, r2))
+
+    def _block(self, r1: Tensor, r2: Tensor, n: int) -> Tensor:
+        """The trace on n steps from r1, r2 of n + b steps each."""
+        a, b, sem = self.a, self.b, self.sem
         psi = r2[:, a:].unfold(-1, b - a + 1, 1)  # [t, i] = psi(t + a + i), (B, n, K)
         if not self.strict:
             pre = sem.prefix_and(r1.unfold(-1, b + 1, 1), a)  # [t, i] = AND phi(t .. t+a+i)

@@ -39,7 +39,8 @@ TOKEN_NAMES = {
 @lru_cache(maxsize=1)
 def _lark() -> Lark:
     grammar = resources.files("stlctl.spec").joinpath("grammar.lark").read_text()
-    return Lark(grammar, parser="lalr", lexer="contextual", propagate_positions=True, maybe_placeholders=False)
+    return Lark(grammar, parser="lalr", lexer="contextual", propagate_positions=True, maybe_placeholders=False,
+                cache=True)  # the LALR tables, cached in the temp dir
 
 
 def parse_text(text: str, name: str = "<spec>", signals: dict[str, int] | None = None,

@@ -129,9 +129,9 @@ def _compile(f: ast.Formula, path: str, sem, strict: bool) -> Node:
         if isinstance(f, ast.Until):
             lhs = _compile(f.lhs, f"{path}.lhs", sem, strict)
             rhs = _compile(f.rhs, f"{path}.rhs", sem, strict)
-            return UntilNode(sem, f.a, f.b, lhs, rhs, strict, path)
+            return UntilNode(sem, f.a, f.b, lhs, rhs, strict, path, _where(f))
         agg = sem.or_ if isinstance(f, ast.Eventually) else sem.and_
-        return Window(agg, f.a, f.b, _compile(f.child, f"{path}.child", sem, strict), path)
+        return Window(agg, f.a, f.b, _compile(f.child, f"{path}.child", sem, strict), path, sem.name, _where(f))
     raise TypeError(f"not a formula node: {type(f).__name__}")
 
 
