@@ -256,3 +256,15 @@ def test_fk_general_axes_against_pybullet(tmp_path):
                 assert np.abs(rot[k].numpy() - np.reshape(pb.getMatrixFromQuaternion(s[5]), (3, 3))).max() < 1e-6
     finally:
         pb.disconnect(cid)
+
+
+@pytest.mark.parametrize("spec", ["iiwa_reach_avoid", "iiwa_pick_place", "panda_reach_avoid", "panda_pick_place"])
+def test_shipped_arm_specs_check_and_their_safety_is_cbf_compatible(spec):
+    from stlctl.robots.descriptor import list_descriptors
+    from stlctl.spec import load_spec
+
+    assert {"iiwa", "panda", "baxter"} <= {p.stem for p in list_descriptors()}
+    robot = load_robot(spec.split("_")[0])
+    s = load_spec(ROBOTS_DIR.parent / "specs" / f"{spec}.stl", robot)
+    assert s.horizon <= robot.train["run_steps"]
+    assert [b.kind for b in s.barriers] == ["affine", "affine", "convex quadratic"]
