@@ -38,7 +38,7 @@ def test_train_then_eval_reach_avoid_on_the_unicycle(tmp_path: Path) -> None:
     # evaluating the finished run again, from its directory alone, gives the recorded numbers
     r = CliRunner().invoke(app, ["eval", str(run), "--json"])
     assert r.exit_code == 0, r.output
-    doc = json.loads(r.output)
+    doc = json.loads(r.stdout)  # progress lines go to stderr
     assert set(doc) >= {"cbf", "no_cbf", "system_runs", "transitions"}
     for mode in ("cbf", "no_cbf"):
         assert set(doc[mode]) == {"success_rate", "unsafe_rate", "mean_robustness"}

@@ -224,11 +224,11 @@ def test_step_commands_one_at_a_time(tmp_path: Path) -> None:
     assert r.exit_code == 0 and "6 system runs" in r.output, r.output
     r = runner.invoke(app, ["eval", str(run), "--episodes", "3", "--json"])
     assert r.exit_code == 0, r.output
-    doc = json.loads(r.output)
+    doc = json.loads(r.stdout)  # progress lines go to stderr
     assert doc["system_runs"] == 6 and doc["cycle"] == 1
     assert (run / "cycles" / "001" / "eval.json").exists()  # the run's next step: recorded as eval:1
     r = runner.invoke(app, ["eval", str(run), "--episodes", "3", "--json", "--workers", "1"])
-    assert r.exit_code == 0 and json.loads(r.output) == doc, r.output  # the worker count changes nothing
+    assert r.exit_code == 0 and json.loads(r.stdout) == doc, r.output  # the worker count changes nothing
     # the same commands carry the run through cycle 2 (which collects nothing: it is the last)
     assert runner.invoke(app, ["train-model", str(run)]).exit_code == 0
     r = runner.invoke(app, ["collect", str(SPEC), "--run", str(run)])

@@ -159,7 +159,49 @@ def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     r = run("train", "point_mass_reach", "--robot", "point_mass", "--run", run_dir, "--cycles", "1", "--seed", "1",
             *TINY)
     assert r.exit_code == 0, r.output
+    (run_dir / "train_output.txt").write_text(r.output)
     return run_dir
+
+
+def test_training_is_visible_without_a_terminal(tiny_run: Path) -> None:
+    """Plain progress lines (not a TTY here), curves in metrics.jsonl and a learning-curve PNG per cycle."""
+    text = (tiny_run / "train_output.txt").read_text()
+    lines = [ln for ln in text.splitlines() if ln.startswith("[")]
+    for phase in ("initial data", "cycle 1: model", "cycle 1: policy", "cycle 1: evaluate"):
+        assert any(phase in ln and ": start" in ln for ln in lines), phase
+        assert any(phase in ln and ": done " in ln for ln in lines), phase
+    assert any("cycle 1: model" in ln and "loss " in ln and "held-out " in ln for ln in lines)
+    assert any("cycle 1: policy" in ln and "objective " in ln for ln in lines)
+    events = [json.loads(ln) for ln in (tiny_run / "metrics.jsonl").read_text().splitlines()]
+    model = next(e for e in events if e["event"] == "model_curve")
+    policy = next(e for e in events if e["event"] == "policy_curve")
+    n_epochs = next(e for e in events if e["event"] == "model")["epochs"]
+    assert len(model["train_loss"]) == len(model["val_loss"]) == n_epochs and n_epochs >= 1
+    assert 1 <= len(policy["objective"]) <= 5                  # improve.max_iterations=5
+    png = tiny_run / "plots" / "cycle001_learning.png"
+    assert png.is_file() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_plain_progress_lines_at_most_every_ten_seconds() -> None:
+    import io
+
+    from stlctl.cli.plain_progress import PlainProgress
+
+    now = [0.0]
+    buf = io.StringIO()
+    p = PlainProgress(buf, every=10.0, clock=lambda: now[0])
+    tick = p.task("cycle 1: model", 100)
+    for i in range(60):                                         # one step a second for a minute
+        now[0] += 1.0
+        tick(1, f"loss {1.0 / (i + 1):.3g}")
+    tick2 = p.task("cycle 1: policy", 10)                       # the model stopped early at 60/100
+    tick2(10)
+    out = buf.getvalue().splitlines()
+    model_lines = [ln for ln in out if "model" in ln]
+    assert model_lines[0].endswith("cycle 1: model: start (100 steps)")
+    assert 5 <= len([ln for ln in model_lines if ": start" not in ln and ": done" not in ln]) <= 6
+    assert model_lines[-1].endswith("cycle 1: model: done 60/100 (loss 0.0167)")
+    assert out[-1].endswith("cycle 1: policy: done 10/10") and out[-1].startswith("[  1:00]")
 
 
 def test_eval_out_keeps_episodes_that_monitor_reads_back(tiny_run: Path, tmp_path: Path) -> None:

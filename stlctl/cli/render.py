@@ -24,10 +24,12 @@ class RichProgress:
     def __init__(self, progress: Progress) -> None:
         self.p = progress
 
-    def task(self, label: str, total: int | None) -> Callable[[int], None]:
+    def task(self, label: str, total: int | None) -> Callable[..., None]:
         tid = self.p.add_task(label, total=total)
 
-        def advance(n: int = 1) -> None:
+        def advance(n: int = 1, status: str | None = None) -> None:
+            if status:  # the step's latest numbers (model loss, policy objective) beside its label
+                self.p.update(tid, description=f"{label} [dim]{escape(status)}[/dim]")
             self.p.advance(tid, n)
             t = self.p.tasks[tid]
             if t.total is not None and t.completed >= t.total:
@@ -37,8 +39,20 @@ class RichProgress:
 
 
 @contextmanager
-def progress_bars() -> Iterator[RichProgress]:
-    """Bars on stderr while the block runs (none when stderr is not a terminal)."""
+def progress_bars() -> Iterator[Any]:
+    """Bars on stderr while the block runs; plain progress lines (at most one per phase every 10 s)
+    when stderr is not a terminal (logs, nohup, CI): :mod:`stlctl.cli.plain_progress`."""
+    if not err.is_terminal:
+        import sys
+
+        from stlctl.cli.plain_progress import PlainProgress
+
+        plain = PlainProgress(sys.stderr)
+        try:
+            yield plain
+        finally:
+            plain.close()
+        return
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,

@@ -27,7 +27,8 @@ from stlctl.spec import Spec, load_spec
 class Progress(Protocol):
     """Where long steps report progress (the CLI draws rich bars; tests pass nothing)."""
 
-    def task(self, label: str, total: int | None) -> Callable[[int], None]: ...
+    def task(self, label: str, total: int | None) -> Callable[..., None]:
+        """``advance(n=1, status=None)``: ``n`` more done; ``status`` the step's latest numbers."""
 
 
 class NoCycleError(UserError):
@@ -61,9 +62,9 @@ class RunContext:
         """Controls per run: the spec's horizon."""
         return self.spec.horizon
 
-    def tick(self, label: str, total: int | None = None) -> Callable[[int], None]:
+    def tick(self, label: str, total: int | None = None) -> Callable[..., None]:
         if self.progress is None:
-            return lambda n=1: None
+            return lambda n=1, status=None: None
         return self.progress.task(label, total)
 
     # ------------------------------------------------------------ networks

@@ -28,6 +28,7 @@ from stlctl.learn.model import ModelDivergedError, Transitions, train_model
 from stlctl.loop.calibrate import calibrate, finite
 from stlctl.loop.context import RunContext
 from stlctl.loop.controller import PolicyNominal, SafeController, cycle_filter
+from stlctl.loop.curves import log_model_curve, log_policy_curve, plot_learning
 from stlctl.loop.episode import Exploration, emergency_stop, run_episode
 from stlctl.loop.evaluate import MODES, CycleEval, Evaluation, evaluate
 from stlctl.loop.rundata import RunData
@@ -87,7 +88,8 @@ def train_model_step(ctx: RunContext, k: int) -> dict[str, Any]:
     model.to(cfg.device)
     tick = ctx.tick(f"cycle {k}: model ({len(trans)} transitions)", cfg.model.max_epochs)
     try:
-        stats = train_model(model, _to(trans, cfg.device), cfg.model, lambda *a: tick(1),
+        stats = train_model(model, _to(trans, cfg.device), cfg.model,
+                            lambda ep, tr, v: tick(1, f"loss {tr:.3g}, held-out {v:.3g}"),
                             generator=seeds.torch(k, "model"), val_mask=data.held_out(seeds, cfg.model.val_fraction))
     except ModelDivergedError as exc:
         raise TrainingDivergedError(f"{exc}\nThe last finished checkpoint is kept; fix the settings and "
@@ -97,6 +99,7 @@ def train_model_step(ctx: RunContext, k: int) -> dict[str, Any]:
     calibrate(ctx, k, data)
     flat = _scalars(stats)
     ctx.run.log("model", cycle=k, transitions=len(trans), **flat)
+    log_model_curve(ctx.run, k, finite(stats))
     return flat
 
 
@@ -115,7 +118,8 @@ def improve_policy_step(ctx: RunContext, k: int) -> dict[str, Any]:
     model.to(device)
     policy.to(device)
     stats = improve_policy(policy, model, ctx.spec, ctx.robot, pool_sampler(_start_pool(ctx, k)), cfg.improve,
-                           progress=lambda *a: tick(1), generator=seeds.torch(k, "policy", device),
+                           progress=lambda it, j, best: tick(1, f"objective {j:.3g}"),
+                           generator=seeds.torch(k, "policy", device),
                            rng=seeds.policy_rollouts(k))
     policy.cpu()
     checkpoint.save(policy, ctx.run.cycle(k).policy, {"cycle": k})
@@ -124,6 +128,8 @@ def improve_policy_step(ctx: RunContext, k: int) -> dict[str, Any]:
     atomic_write_text(ctx.run.cycle(k).policy_curve, json.dumps(finite(curves)))
     flat = _scalars(stats)
     ctx.run.log("policy", cycle=k, **flat)
+    log_policy_curve(ctx.run, k, finite(curves))
+    plot_learning(ctx.run, k, ctx.run.plots / f"cycle{k:03d}_learning.png")
     return flat
 
 
