@@ -55,6 +55,31 @@ class EvalJob:
 
 
 _JOB: EvalJob | None = None  # set by the parent only while it forks workers
+_PARENT_ENDS: list[Connection] = []  # the parent's read ends so far: each child closes its copies
+_PARENT_PID = 0  # the evaluating process, for its workers' watchdog
+
+
+def _die_with_parent(parent: int) -> None:
+    """Make this worker exit when the parent dies, even by ``kill -9`` (no orphan blocks on a pipe).
+
+    Linux: ``prctl(PR_SET_PDEATHSIG, SIGKILL)``; everywhere: a watchdog thread polling the parent
+    pid (a parent that died before the prctl, or a system without it).
+    """
+    import signal
+    import threading
+    import time
+
+    with contextlib.suppress(Exception):
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL, 0, 0, 0)  # 1 = PR_SET_PDEATHSIG
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="stlctl-parent-watch", daemon=True).start()
 
 
 def usable_cpus() -> int:
@@ -120,6 +145,9 @@ def _worker(lo: int, hi: int, conn: Connection) -> None:
     redirected ``sys.stdout``, finalisers) could wait on one forever.
     """
     torch.set_num_threads(1)  # one process per core; torch's own threads would fight the others
+    for end in _PARENT_ENDS:  # copies of the parent's read ends (ours and earlier siblings'): were they
+        end.close()  # left open, a dead parent would not break our pipe and a full one would block forever
+    _die_with_parent(_PARENT_PID)
     code = 1
     try:
         job = _JOB
@@ -141,19 +169,22 @@ def _worker(lo: int, hi: int, conn: Connection) -> None:
 
 
 def _run_forked(job: EvalJob, workers: int, store: Callable[[str, int, Episode], None]) -> None:
-    global _JOB
+    global _JOB, _PARENT_PID
     ctx = mp.get_context("fork")
     chunks = [(int(c[0]), int(c[-1]) + 1) for c in np.array_split(np.arange(len(job.x0s)), workers) if len(c)]
     procs: dict[Connection, tuple[Any, int, int]] = {}
     _JOB = job
+    _PARENT_PID = os.getpid()
     try:
         for lo, hi in chunks:
             recv, send = ctx.Pipe(duplex=False)
+            _PARENT_ENDS[:] = [*procs, recv]
             proc = ctx.Process(target=_worker, args=(lo, hi, send), name=f"stlctl-eval-{lo}-{hi - 1}", daemon=True)
             proc.start()
             send.close()  # only the child holds the write end now: its exit shows as EOF here
             procs[recv] = (proc, lo, hi)
         _JOB = None
+        _PARENT_ENDS.clear()
         pending = dict(procs)
         while pending:
             for conn in wait(list(pending)):
@@ -173,6 +204,7 @@ def _run_forked(job: EvalJob, workers: int, store: Callable[[str, int, Episode],
                                                 f"process:\n{msg[1]}")
     finally:
         _JOB = None
+        _PARENT_ENDS.clear()
         for proc, _, _ in procs.values():
             if proc.is_alive():
                 proc.terminate()
