@@ -36,6 +36,7 @@ def stlctl() -> str:
 def sh(args: list[str], cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess:
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}  # only what a user's shell has
     env["OMP_NUM_THREADS"] = "1"
+    env["COLUMNS"] = "250"  # rich tables: no wrapped cells
     return subprocess.run([stlctl(), *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
 
 
@@ -56,6 +57,18 @@ def test_check_and_show_a_users_robot(user_dir: Path) -> None:
             "--width", "320", "--height", "240"], user_dir)
     assert r.returncode == 0, r.stdout + r.stderr
     assert (user_dir / "scene.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_users_robot_in_a_project_robots_dir_is_found_by_name(user_dir: Path) -> None:
+    (user_dir / "robots").mkdir()
+    for name in ("two_link.py", "two_link.yaml"):
+        shutil.move(user_dir / name, user_dir / "robots" / name)
+    r = sh(["robots"], user_dir)
+    assert r.returncode == 0, r.stdout + r.stderr
+    row = next(ln for ln in r.stdout.splitlines() if "two_link" in ln)
+    assert "two_link:TwoLinkArm" in row and "invalid" not in row
+    r = sh(["check", "two_link_reach.stl", "--robot", "two_link"], user_dir)
+    assert r.returncode == 0 and "signals: q (2), tip (2)" in r.stdout, r.stdout + r.stderr
 
 
 def test_a_broken_user_module_is_one_line_without_traceback(user_dir: Path) -> None:
