@@ -88,7 +88,12 @@ def _spec(spec: Spec | str | Path, robot: RobotSpec) -> Spec:
 
 
 class STLEnv(_Base):
-    """One spec on one robot as a Gymnasium environment (see the module doc)."""
+    """One spec on one robot as a Gymnasium environment (see the module doc).
+
+    Attributes besides Gymnasium's: ``stl_spec`` (the checked :class:`Spec`; ``spec`` is Gymnasium's
+    EnvSpec), ``robot`` (the descriptor), ``system`` (the running simulation), ``steps`` (controls
+    per episode); :meth:`robustness` gives the classical robustness of the trace so far, held.
+    """
 
     metadata = {"render_modes": ["rgb_array"]}
 
@@ -100,7 +105,7 @@ class STLEnv(_Base):
             raise UserError(f"stlctl.gym: steps={steps} is shorter than the spec's horizon ({spec.horizon} steps)")
         if render_mode not in (None, "rgb_array"):
             raise UserError(f"stlctl.gym: render_mode must be None or 'rgb_array', got {render_mode!r}")
-        self.spec_, self.robot, self.reward_kind, self.render_mode = spec, robot, reward, render_mode
+        self.stl_spec, self.robot, self.reward_kind, self.render_mode = spec, robot, reward, render_mode
         self.steps = spec.horizon if steps is None else int(steps)
         self.dtype, self.size = np.dtype(dtype), size
         self.observation_space = spaces.Box(-np.inf, np.inf, (robot.n_state,), dtype=self.dtype)
@@ -175,7 +180,7 @@ class STLEnv(_Base):
 
         with tempfile.TemporaryDirectory() as tmp:
             try:
-                path = self.system.render(Path(tmp) / "frame.png", list(self.spec_.all_regions().values()),
+                path = self.system.render(Path(tmp) / "frame.png", list(self.stl_spec.all_regions().values()),
                                           *self.size)
             except NotImplementedError as exc:
                 raise UserError(f"stlctl.gym: {exc}") from None

@@ -77,7 +77,7 @@ def test_check_env_passes_on_every_shipped_robot(robot: str) -> None:
         assert env.observation_space.shape == (rob.n_state,)
         np.testing.assert_allclose(env.action_space.low, rob.u_low, rtol=1e-6)
         np.testing.assert_allclose(env.action_space.high, rob.u_high, rtol=1e-6)
-        assert env.steps == env.spec_.horizon
+        assert env.steps == env.stl_spec.horizon
     finally:
         env.close()
 
@@ -87,8 +87,8 @@ def test_terminal_reward_is_the_classical_robustness_of_the_run() -> None:
     rng = np.random.default_rng(0)
     rewards, info, trace = run(env, lambda obs, t: rng.uniform(-1, 1, 2), seed=3)
     assert rewards[:-1] == [0.0] * (env.steps - 1)
-    rho = robustness_of(env.spec_, env.robot, trace[None])[0]
-    safe = robustness_of(env.spec_, env.robot, trace[None], "safety")[0]
+    rho = robustness_of(env.stl_spec, env.robot, trace[None])[0]
+    safe = robustness_of(env.stl_spec, env.robot, trace[None], "safety")[0]
     assert rewards[-1] == pytest.approx(rho) and info["robustness"] == pytest.approx(rho)
     assert info["safety_robustness"] == pytest.approx(safe)
     assert info["satisfied"] == (rho > 0) and info["unsafe"] == (safe < 0)
@@ -100,7 +100,7 @@ def test_dense_rewards_are_differences_of_held_prefix_robustness() -> None:
     rewards, info, trace = run(env, lambda obs, t: rng.uniform(-1, 1, 2), seed=5)
     held = [np.concatenate([trace[: k + 1], np.repeat(trace[k:k + 1], env.steps - k, axis=0)])
             for k in range(env.steps + 1)]
-    rho = robustness_of(env.spec_, env.robot, np.stack(held))
+    rho = robustness_of(env.stl_spec, env.robot, np.stack(held))
     np.testing.assert_allclose(rewards, np.diff(rho), atol=1e-9)
     assert sum(rewards) == pytest.approx(info["robustness"] - rho[0])
     assert info["robustness"] == pytest.approx(rho[-1])
@@ -132,7 +132,7 @@ def test_reset_samples_the_initial_distribution_with_the_seed() -> None:
 def test_spec_text_and_options() -> None:
     text = "region goal = ball([1.2, 0.0], 0.3)\ntask = F[0, 2s] (p in goal)\n"
     env = stl_gym.make(text, "point_mass", steps=12, dtype=np.float64)
-    assert env.spec_.horizon == 8 and env.steps == 12 and env.observation_space.dtype == np.float64
+    assert env.stl_spec.horizon == 8 and env.steps == 12 and env.observation_space.dtype == np.float64
     check_env(env, skip_render_check=True)
     _, info, _ = run(env, lambda obs, t: np.zeros(2), options={"x0": [1.2, 0.1, 0.0, 0.0]})
     assert info["satisfied"] and info["safety_robustness"] == float("inf") and not info["unsafe"]
