@@ -94,7 +94,9 @@ def numbers(run: Path) -> dict[str, Any]:
             out["calibration"][str(k)] = json.loads((d / "calibration.json").read_text())
     for line in (run / "metrics.jsonl").read_text().splitlines():
         rec = json.loads(line)
-        if rec["event"] != "step":
+        # step timings vary; the learning curves (issue 11) are newer than the fixture and follow from
+        # the weights, which are compared by hash
+        if rec["event"] not in ("step", "model_curve", "policy_curve"):
             out["metrics"].append(_numbers(rec))
     out["data"] = data_sha256(run)
     out["data_files"] = len(list((run / "data").glob("run-*.npz")))
