@@ -36,8 +36,10 @@ cd "$WORK/user"                                   # no ./robots, no ./specs here
 "$V/python" -c "import stlctl; assert '$REPO' not in stlctl.__file__, stlctl.__file__; print(stlctl.__file__)"
 export OMP_NUM_THREADS=1
 step "stlctl robots"
-"$V/stlctl" robots | tee robots.txt
-grep -q point_mass robots.txt
+"$V/stlctl" robots
+"$V/stlctl" robots --json > robots.json
+"$V/python" -c "import json; d = {r['name']: r for r in json.load(open('robots.json'))}; \
+assert d['point_mass']['from'] == 'packaged' and d['point_mass']['valid'], d"
 step "stlctl specs; check a packaged spec by name"
 "$V/stlctl" specs | grep -q point_mass_reach
 "$V/stlctl" check point_mass_reach --robot point_mass
