@@ -93,7 +93,20 @@ class ScriptedFleet:
 def firefighting_plan(robot: Any, x0: np.ndarray) -> ScriptedFleet:
     """Ambulances: fire (west half, one north, one south) then hospital; engine: hydrant, then fire (east)."""
     _, reg = scene_regions(robot)
-    fire, hos, hyd = reg["fire"], reg["hospital"], reg["hydrant"]
+    return ScriptedFleet(team_plans(reg["fire"], reg["hospital"], reg["hydrant"], x0))
+
+
+def teams_plan(robot: Any, x0: np.ndarray) -> ScriptedFleet:
+    """robots/firefighting{6,12}.yaml: team j (regions ``*_a``, ``*_b``, ...) is robots 3j+1..3j+3."""
+    _, reg = scene_regions(robot)
+    xs, plans = np.asarray(x0).reshape(-1, 12), []
+    for j, team in enumerate("abcdefgh"[:len(xs)]):
+        plans += team_plans(reg[f"fire_{team}"], reg[f"hospital_{team}"], reg[f"hydrant_{team}"], xs[j])
+    return ScriptedFleet(plans)
+
+
+def team_plans(fire: Region, hos: Region, hyd: Region, x0: np.ndarray) -> list[list[Waypoint]]:
+    """The waypoint lists of one team (two ambulances, then the engine) from its start ``x0`` (12,)."""
     (fx0, fy0), (fx1, fy1) = fire.lo, fire.hi
     fcy, hcx, hcy = (fy0 + fy1) / 2, (hos.lo[0] + hos.hi[0]) / 2, (hos.lo[1] + hos.hi[1]) / 2
     x0 = np.asarray(x0).reshape(3, 4)
@@ -106,7 +119,7 @@ def firefighting_plan(robot: Any, x0: np.ndarray) -> ScriptedFleet:
     hyd_c = (np.asarray(hyd.lo) + np.asarray(hyd.hi)) / 2
     plans.append([Waypoint(hyd_c, _inside(hyd, 0.15)),
                   Waypoint(np.array([fx1 - 0.45, fcy]), _never, stop=True)])
-    return ScriptedFleet(plans)
+    return plans
 
 
 def reach_avoid_plan(robot: Any, x0: np.ndarray) -> ScriptedFleet:
@@ -120,7 +133,8 @@ def reach_avoid_plan(robot: Any, x0: np.ndarray) -> ScriptedFleet:
                            Waypoint(np.asarray(goal.center, dtype=np.float64), _never, stop=True)]])
 
 
-PLANS = {"firefighting": (firefighting_plan, 45), "unicycle": (reach_avoid_plan, 30)}
+PLANS = {"firefighting": (firefighting_plan, 45), "unicycle": (reach_avoid_plan, 30),
+         "firefighting6": (teams_plan, 45), "firefighting12": (teams_plan, 45)}
 
 
 def run_reference(robot: Any, x0: np.ndarray, system: Any = None, steps: int | None = None) -> np.ndarray:
