@@ -281,3 +281,22 @@ def test_resume_extends_a_finished_run_and_refuses_other_options(tiny_run: Path,
     assert len(list((run_dir / "data").iterdir())) == n_data + 2      # cycle 1's collect (runs_per_cycle=2)
     r = run("train", "--resume", run_dir)                             # nothing left: a no-op, not an error
     assert r.exit_code == 0, r.output
+
+
+def test_tensorboard_gets_the_same_curves(tmp_path: Path) -> None:
+    pytest.importorskip("tensorboard")
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    run_dir = tmp_path / "tb_run"
+    r = run("train", "point_mass_reach", "--robot", "point_mass", "--run", run_dir, "--cycles", "1", "--seed", "2",
+            "--tensorboard", *TINY)
+    assert r.exit_code == 0, r.output
+    acc = EventAccumulator(str(run_dir / "tensorboard"))
+    acc.Reload()
+    tags = set(acc.Tags()["scalars"])
+    assert {"cycle1/model/train_loss", "cycle1/model/val_loss", "cycle1/policy/objective",
+            "eval/cbf/success_rate", "eval/no_cbf/unsafe_rate"} <= tags
+    events = [json.loads(ln) for ln in (run_dir / "metrics.jsonl").read_text().splitlines()]
+    model = next(e for e in events if e["event"] == "model_curve")
+    tb_loss = [s.value for s in acc.Scalars("cycle1/model/train_loss")]
+    assert tb_loss == pytest.approx(model["train_loss"], rel=1e-6)   # float32 in the event file

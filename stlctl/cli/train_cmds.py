@@ -36,6 +36,8 @@ def train(
         help="Continue this run directory from its last finished step.")] = None,
     force: Annotated[bool, typer.Option(help="Replace an existing run directory.")] = False,
     sets: SetOpt = None,
+    tensorboard: Annotated[bool, typer.Option("--tensorboard", help="Also write the learning curves and each "
+                                              "cycle's evaluation to RUN/tensorboard (extra [tb]).")] = False,
 ) -> None:
     """The whole loop: initial data, then cycles of model -> policy -> collect (with the CBF filter) ->
     evaluate, printing the paper's Table I after each cycle. Writes a run directory."""
@@ -48,6 +50,9 @@ def train(
 
             refuse_with_resume(resume, SPEC=spec, **{"--robot": robot, "--run": run_dir, "--seed": seed,
                                                      "--device": device, "--set": sets, "--force": force})
+            from stlctl.runlock import hold
+
+            hold(resume)  # one writer per run directory (before anything is written)
             ctx = resume_run(resume, cycles)
         else:
             if spec is None or robot is None:
@@ -55,8 +60,15 @@ def train(
             ctx = api.new_run(spec, robot, run_dir, _overrides(sets, seed=seed, cycles=cycles, device=device),
                               force)
         out.print(f"run directory: [bold]{ctx.run.path}[/bold]")
+        tb = None
+        if tensorboard:
+            from stlctl.api import tensorboard as tb_api
+
+            tb = tb_api.writer(ctx.run.path)
 
         def on_eval(rec: api.CycleEval) -> None:
+            if tb is not None:
+                tb_api.write_cycle(tb, ctx.run, rec)
             pred = rec.predicted_success
             pred_txt = f"; predicted success under the model {100 * pred:.0f}%" if pred is not None else ""
             out.print(eval_table(rec, f"cycle {rec.cycle}: {rec.system_runs} system runs, "
@@ -85,6 +97,9 @@ def collect(
 
         with progress_bars() as prog:
             ctx = api.open_or_new_run(spec, robot, run_dir, _overrides(sets, seed=seed), prog)
+            from stlctl.runlock import hold
+
+            hold(ctx.run.path)  # one writer per run directory
             api.step(ctx, "init", "collect")
         out.print(f"{ctx.run.path}: {len(ctx.run.data_files())} system runs", soft_wrap=True)
 
@@ -94,7 +109,11 @@ def _one_step(run_dir: Path, kind: str) -> None:
         from stlctl.api import training as api
 
         with progress_bars() as prog:
-            done = api.step(api.open_run(run_dir, prog), kind)
+            from stlctl.runlock import hold
+
+            ctx = api.open_run(run_dir, prog)
+            hold(ctx.run.path)  # one writer per run directory
+            done = api.step(ctx, kind)
         out.print(f"done: {', '.join(s.name for s in done) or 'nothing left'}", soft_wrap=True)
 
 
