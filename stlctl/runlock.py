@@ -50,7 +50,7 @@ def hold(run: Path) -> None:
 
     run = Path(run)
     key = str(run.resolve())
-    if key in _HELD:
+    if key in _HELD or not run.is_dir():  # no directory: whoever opens it says so
         return
     flags = os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0)
     try:
@@ -77,13 +77,13 @@ def release(run: Path) -> None:
         os.close(fd)  # closing the descriptor drops the flock
 
 
-_UNSAFE = re.compile(r"[^A-Za-z0-9._+-]+")
+_UNSAFE = re.compile(r"(?:[^A-Za-z0-9._+-]|\.{2,})+")
 
 
 def safe_name(name: str, fallback: str = "unnamed") -> str:
     """``name`` as one harmless path component: separators and other odd characters become ``-``,
     and no component is ``.``/``..`` or starts with a dot."""
-    out = _UNSAFE.sub("-", str(name)).strip("-.")
+    out = re.sub("-{2,}", "-", _UNSAFE.sub("-", str(name))).strip("-.")
     return out[:80] or fallback
 
 

@@ -24,6 +24,7 @@ import platform
 import shutil
 import subprocess
 import sys
+import zipfile
 from collections.abc import Iterator
 from dataclasses import dataclass
 from datetime import datetime
@@ -70,7 +71,10 @@ def git_commit() -> str:
 
 
 def default_run_name(spec_name: str, robot_name: str, seed: int) -> str:
-    return f"{datetime.now():%Y%m%d-%H%M%S}_{spec_name}_{robot_name}_s{seed}"
+    """``<date>-<time>_<spec>_<robot>_s<seed>``: one path component whatever the names hold."""
+    from stlctl.runlock import safe_name
+
+    return f"{datetime.now():%Y%m%d-%H%M%S}_{safe_name(spec_name)}_{safe_name(robot_name)}_s{int(seed)}"
 
 
 @dataclass(frozen=True)
@@ -105,14 +109,28 @@ class RunDir:
     def create(cls, path: Path, config: dict[str, Any], spec_path: Path, robot_path: Path,
                force: bool = False) -> RunDir:
         """A new run directory; an existing non-empty one is an error unless ``force``."""
+        from stlctl.runlock import hold, release
+
         path = Path(path)
+        if path.is_symlink():
+            raise RunDirError(f"{path} is a symbolic link; give the run directory's real path")
+        if path.exists() and not path.is_dir():
+            raise RunDirError(f"{path} exists and is not a directory")
         if path.exists() and any(path.iterdir()):
             if not force:
                 raise RunDirError(f"{path} already exists; use --resume {path} to continue it or --force to "
                                   "replace it")
+            hold(path)  # never replace a run another process is writing
             shutil.rmtree(path)
+            release(path)
         try:
-            path.mkdir(parents=True, exist_ok=True)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            try:
+                path.mkdir()  # exclusively: of two processes creating one run, the second stops here
+            except FileExistsError:
+                if any(path.iterdir()):
+                    raise RunDirError(f"{path} was just created by another process; use --resume {path}") from None
+            hold(path)
             probe = path / ".write-test"
             probe.write_bytes(b"x" * 1024)
             probe.unlink()
@@ -134,9 +152,12 @@ class RunDir:
 
     @classmethod
     def open(cls, path: Path) -> RunDir:
+        from stlctl.runlock import refuse_symlinks
+
         path = Path(path)
         if not path.is_dir():
             raise RunDirError(f"no run directory at {path}")
+        refuse_symlinks(path)  # a planted link would make a resumed run write wherever it points
         for name in ("config.yaml", "spec.stl", "robot.yaml", "state.json"):
             if not (path / name).exists():
                 raise RunDirError(f"{path} is incomplete: {name} is missing (not a stlctl run directory?)")
@@ -156,9 +177,13 @@ class RunDir:
 
     def state(self) -> dict[str, Any]:
         try:
-            return json.loads((self.path / "state.json").read_text())
-        except (OSError, json.JSONDecodeError) as exc:
+            st = json.loads((self.path / "state.json").read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise RunDirError(f"{self.path}/state.json is unreadable: {exc}") from None
+        if not isinstance(st, dict) or not isinstance(st.get("done"), list):
+            raise RunDirError(f"{self.path}/state.json: expected an object with a list 'done' of finished steps, "
+                              f"got {json.dumps(st)[:60]}")
+        return st
 
     def save_state(self, state: dict[str, Any]) -> None:
         atomic_write_text(self.path / "state.json", json.dumps(state, indent=2))
@@ -212,10 +237,16 @@ class RunDir:
         atomic_write_bytes(path, buf.getvalue())
         return path
 
-    def iter_runs(self) -> Iterator[tuple[np.ndarray, np.ndarray, dict[str, Any]]]:
-        for p in self.data_files():
-            with np.load(p) as z:
-                yield z["states"], z["controls"], json.loads(str(z["meta"]))
+    def iter_runs(self, files: list[Path] | None = None) -> Iterator[tuple[np.ndarray, np.ndarray, dict[str, Any]]]:
+        """``(states, controls, meta)`` of each system run (of ``files``, default all), in order."""
+        for p in self.data_files() if files is None else files:
+            try:
+                with np.load(p, allow_pickle=False) as z:
+                    item = z["states"], z["controls"], json.loads(str(z["meta"]))
+            except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+                raise RunDirError(f"{p}: not a readable system run ({type(exc).__name__}: {exc}); remove it "
+                                  "(a run interrupted while writing leaves no such file) or restore it") from None
+            yield item
 
     # ------------------------------------------------------------ cycles, plots
     def cycle(self, k: int) -> CycleDir:

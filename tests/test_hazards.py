@@ -100,3 +100,143 @@ def test_evaluation_workers_exit_when_the_parent_is_killed(tmp_path: Path, sig: 
             proc.kill()
         for w in _children(proc.pid):
             os.kill(w, signal.SIGKILL)
+
+
+# ---------------------------------------------------------------- run directories
+SPEC = ROOT / "specs" / "reach_avoid.stl"
+TINY = ["--seed", "1", *[x for kv in ("n_init_runs=3", "runs_per_cycle=2", "eval_episodes=2", "eval_workers=1",
+                                      "model.hidden=[16]", "model.max_epochs=3", "policy.layers=1", "policy.width=8",
+                                      "improve.n_rollouts=4", "improve.max_iterations=2", "improve.min_iterations=1",
+                                      "improve.val_size=4", "improve.val_every=1") for x in ("--set", kv)]]
+
+
+def cli(*args: str):  # noqa: ANN201 - a typer Result
+    from typer.testing import CliRunner
+
+    from stlctl.cli import app
+
+    return CliRunner().invoke(app, [str(a) for a in args])
+
+
+@pytest.fixture(scope="module")
+def finished_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A finished one-cycle run with tiny settings (about 10 s)."""
+    run = tmp_path_factory.mktemp("runs") / "tiny"
+    r = cli("train", SPEC, "--robot", "unicycle", "--run", run, "--cycles", "1", *TINY)
+    assert r.exit_code == 0, r.output
+    return run
+
+
+@pytest.fixture
+def run_copy(finished_run: Path, tmp_path: Path) -> Path:
+    import shutil
+
+    dst = tmp_path / "run"
+    shutil.copytree(finished_run, dst, symlinks=True)
+    return dst
+
+
+def _hold_in_subprocess(run: Path) -> subprocess.Popen:
+    code = (f"import time; from stlctl.runlock import hold; hold({str(run)!r}); print('held', flush=True); "
+            "time.sleep(120)")
+    proc = subprocess.Popen([PY, "-c", code], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout is not None and proc.stdout.readline().strip() == "held"
+    return proc
+
+
+def test_a_second_writer_is_refused_and_a_dead_writers_lock_taken_over(run_copy: Path) -> None:
+    from stlctl.runlock import release
+
+    holder = _hold_in_subprocess(run_copy)
+    try:
+        for args in (["train", "--resume", run_copy], ["train-model", run_copy], ["train-policy", run_copy],
+                     ["collect", "--run", run_copy]):
+            r = cli(*args)
+            assert r.exit_code == 1, (args, r.output)
+            assert f"{run_copy} is in use by pid {holder.pid}" in r.output, r.output
+            assert "Traceback" not in r.output
+        assert cli("report", run_copy).exit_code == 0  # readers need no lock
+    finally:
+        holder.kill()  # kill -9: the kernel drops the flock; the lock file (with its pid) stays
+        holder.wait()
+    assert (run_copy / ".lock").read_text().strip() == str(holder.pid)
+    r = cli("train", "--resume", run_copy)
+    assert r.exit_code == 0, r.output
+    assert (run_copy / ".lock").read_text().strip() == str(os.getpid())
+    release(run_copy)
+
+
+def test_resume_of_a_finished_run_writes_nothing(run_copy: Path) -> None:
+    from stlctl.runlock import release
+
+    before = {p: p.stat().st_mtime_ns for p in run_copy.rglob("*") if p.is_file() and p.name != ".lock"}
+    r = cli("train", "--resume", run_copy)
+    release(run_copy)
+    assert r.exit_code == 0, r.output
+    after = {p: p.stat().st_mtime_ns for p in run_copy.rglob("*") if p.is_file() and p.name != ".lock"}
+    assert after == before
+
+
+@pytest.mark.parametrize("planted", ["metrics.jsonl", "cycles/002", "report.md"])
+def test_planted_symlinks_are_refused(run_copy: Path, tmp_path: Path, planted: str) -> None:
+    victim = tmp_path / "victim"
+    victim.mkdir()
+    (victim / "config.yaml").write_text("precious\n")
+    link = run_copy / planted
+    if link.is_file():
+        target = victim / "config.yaml"
+        link.unlink()
+    else:
+        target = victim
+    link.symlink_to(target)
+    for args in (["train", "--resume", run_copy, "--cycles", "2"], ["eval", run_copy]):
+        r = cli(*args)
+        assert r.exit_code == 1, r.output
+        assert "symbolic link" in r.output and planted.split("/")[-1] in r.output and "Traceback" not in r.output
+    assert [p.name for p in victim.iterdir()] == ["config.yaml"]
+    assert (victim / "config.yaml").read_text() == "precious\n"
+
+
+def test_a_traversal_name_stays_inside_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import yaml
+
+    from stlctl.robots.descriptor import load_robot
+
+    doc = yaml.safe_load(Path(load_robot("unicycle").path).read_text())
+    doc["name"] = "x/../../../victim"
+    work = tmp_path / "a" / "b" / "work"
+    work.mkdir(parents=True)
+    (tmp_path / "victim").mkdir()
+    (tmp_path / "victim" / "config.yaml").write_text("precious\n")
+    evil = work / "evil.yaml"
+    evil.write_text(yaml.safe_dump(doc))
+    monkeypatch.chdir(work)
+    r = cli("collect", SPEC, "--robot", evil, *TINY)
+    made = [p for p in (work / "runs").iterdir()] if (work / "runs").exists() else []
+    if r.exit_code == 0:  # the name was accepted: the run is one folder directly under runs/
+        assert len(made) == 1 and made[0].parent == work / "runs" and ".." not in made[0].name
+        from stlctl.runlock import release
+
+        release(made[0])
+    else:  # or the descriptor's name is refused with a message
+        assert r.exit_code == 1 and "Traceback" not in r.output and "name" in r.output, r.output
+    assert (tmp_path / "victim" / "config.yaml").read_text() == "precious\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "victim"]
+
+
+def test_disk_full_during_resume_is_one_line(run_copy: Path) -> None:
+    """A file-size limit (RLIMIT_FSIZE: writes fail with EFBIG) while extending a finished run."""
+    import resource
+
+    def limit() -> None:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (4096, 4096))
+
+    r = subprocess.run([str(Path(PY).parent / "stlctl"), "train", "--resume", str(run_copy), "--cycles", "2"],
+                       capture_output=True, text=True, preexec_fn=limit, timeout=300,
+                       env={**os.environ, "OMP_NUM_THREADS": "1"})
+    out = r.stdout + r.stderr
+    assert r.returncode == 1, out
+    assert "Traceback" not in out and "free space" in out and f"--resume {run_copy}" in out, out
+    # and with the space back, the run finishes from where it stopped
+    r = cli("train", "--resume", run_copy, "--cycles", "2")
+    assert r.exit_code == 0, r.output

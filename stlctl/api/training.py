@@ -93,7 +93,10 @@ def train(ctx: RunContext, on_eval: Callable[[CycleEval], None] | None = None) -
         if on_eval is not None:
             on_eval(rec)
 
-    advance(ctx, on_eval=evaluated)
+    ran = advance(ctx, on_eval=evaluated)
+    report = ctx.run.path / "report.md"
+    if not ran and report.exists():  # a finished run resumed: nothing to add (and a full disk stays untouched)
+        return report
     return write_report(ctx.run, title, ctx.timings)
 
 

@@ -8,11 +8,12 @@ traceback and where to report it (exit 70, ``EX_SOFTWARE``).
 
 from __future__ import annotations
 
+import errno
 import traceback
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, NoReturn
 
 import typer
 from rich.console import Console
@@ -22,6 +23,7 @@ from stlctl.errors import UserError
 
 ISSUES_URL = "https://github.com/stlctl/stlctl/issues"
 BUG_EXIT = 70  # EX_SOFTWARE (sysexits.h): an internal error
+DISK_ERRORS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EFBIG}  # the disk, not stlctl: a one-line message
 
 app = typer.Typer(
     name="stlctl",
@@ -102,12 +104,25 @@ def boundary(resume: Path | None = None) -> Iterator[None]:
     except UserError as exc:
         err.print(user_message(exc), markup=False)
         raise typer.Exit(1) from None
+    except OSError as exc:
+        if exc.errno not in DISK_ERRORS:
+            _bug()
+        where = f" {exc.filename}:" if exc.filename else ""
+        again = f"then --resume: stlctl train --resume {resume}" if resume else "then run the command again"
+        err.print(f"error:{where} {exc.strerror or exc}; finished steps are saved: free space (or make the disk "
+                  f"writable), {again}", markup=False)
+        raise typer.Exit(1) from None
     except KeyboardInterrupt:
         where = f" with: stlctl train --resume {resume}" if resume else ""
         err.print(f"\ninterrupted; finished steps are saved, continue{where}", markup=False)
         raise typer.Exit(130) from None
     except Exception:
-        err.print(traceback.format_exc().rstrip(), markup=False)
-        err.print(f"This is a bug in stlctl {__version__}, not a problem with your input; please report it "
-                  f"(with the lines above) at {issues_url()}", markup=False)
-        raise typer.Exit(BUG_EXIT) from None
+        _bug()
+
+
+def _bug() -> NoReturn:
+    """Inside an ``except``: the traceback, where to report it, exit 70."""
+    err.print(traceback.format_exc().rstrip(), markup=False)
+    err.print(f"This is a bug in stlctl {__version__}, not a problem with your input; please report it "
+              f"(with the lines above) at {issues_url()}", markup=False)
+    raise typer.Exit(BUG_EXIT) from None

@@ -50,7 +50,9 @@ def write_report(run: RunDir, title: str, timings: dict[str, float] | None = Non
     plots = sorted(run.plots.glob("*.png"))
     parts += [f"![{p.stem}](plots/{p.name})" for p in plots]
     path = run.path / "report.md"
-    atomic_write_text(path, "\n".join(parts) + "\n")
+    text = "\n".join(parts) + "\n"
+    if not (path.is_file() and path.read_text() == text):  # unchanged: no write at all
+        atomic_write_text(path, text)
     return path
 
 

@@ -8,7 +8,6 @@ file order, so the transitions and their held-out mask always line up.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -54,11 +53,9 @@ class RunData:
 
     @classmethod
     def read(cls, run: RunDir) -> RunData:
-        out = []
-        for p in run.data_files():
-            with np.load(p) as z:
-                out.append(DataRun(p, z["states"], z["controls"], json.loads(str(z["meta"]))))
-        return cls(tuple(out), run.path)
+        files = run.data_files()  # iter_runs reads them in this order, and names a damaged one
+        return cls(tuple(DataRun(p, *item) for p, item in zip(files, run.iter_runs(files), strict=True)),
+                   run.path)
 
     def of(self, phase: str, cycle: int | None = None) -> list[DataRun]:
         """Runs of ``phase`` (``init`` / ``collect``), of one cycle if given, in file order."""
