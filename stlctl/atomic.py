@@ -4,6 +4,8 @@ kill at any moment leaves the old file or the new one, never half of one."""
 from __future__ import annotations
 
 import io
+import json
+import math
 import os
 import tempfile
 from pathlib import Path
@@ -44,3 +46,26 @@ def atomic_save_torch(path: Path, obj: Any) -> None:
     buf = io.BytesIO()
     torch.save(obj, buf)
     atomic_write_bytes(path, buf.getvalue())
+
+
+def json_plain(x: Any) -> Any:
+    """``x`` for strict JSON: non-finite floats as None; numpy arrays and scalars (anything with
+    ``tolist``), tuples and paths as JSON types; recursively."""
+    if isinstance(x, dict):
+        return {str(k): json_plain(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [json_plain(v) for v in x]
+    if isinstance(x, bool | int | str) or x is None:
+        return x
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, Path):
+        return str(x)
+    if hasattr(x, "tolist"):  # numpy arrays and scalars, without importing numpy here
+        return json_plain(x.tolist())
+    return x
+
+
+def strict_json(obj: Any, indent: int | None = None) -> str:
+    """JSON text that every parser accepts: a non-finite number is ``null`` (never ``NaN``/``Infinity``)."""
+    return json.dumps(json_plain(obj), indent=indent, allow_nan=False)

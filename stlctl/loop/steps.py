@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from stlctl.atomic import atomic_write_text
+from stlctl.atomic import atomic_write_text, strict_json
 from stlctl.learn import checkpoint
 from stlctl.learn.improve import improve_policy, pool_sampler
 from stlctl.learn.model import ModelDivergedError, Transitions, train_model
@@ -188,7 +188,7 @@ def eval_step(ctx: RunContext, k: int) -> CycleEval:
     if pol and "predicted_success" in pol[-1]:
         rec.predicted_success = pol[-1]["predicted_success"]
     doc = rec.as_dict()
-    atomic_write_text(ctx.run.cycle(k).eval_json, json.dumps(doc, indent=2))
+    atomic_write_text(ctx.run.cycle(k).eval_json, strict_json(doc, indent=2))  # non-finite -> null
     ctx.run.log("eval", **doc)
     from stlctl.loop.plots import plot_cycle
 
