@@ -21,10 +21,12 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 EX = REPO / "stlctl" / "resources" / "specs" / "examples"
 COMMANDS = {
+    "python -c pass (the interpreter alone)": [sys.executable, "-c", "pass"],
+    "python -c 'import torch' (for scale)": [sys.executable, "-c", "import torch"],
     "import stlctl": [sys.executable, "-c", "import stlctl"],
     "stlctl --help": [sys.executable, "-m", "stlctl", "--help"],
     "check temperature.stl": [sys.executable, "-m", "stlctl", "check", str(EX / "temperature.stl")],
-    "check firefighting.stl": [sys.executable, "-m", "stlctl", "check", str(EX.parent / "firefighting.stl")],
+    "check examples/temperature (by name)": [sys.executable, "-m", "stlctl", "check", "examples/temperature"],
     "monitor temperature (2 CSV)": [sys.executable, "-m", "stlctl", "monitor", str(EX / "temperature.stl"),
                                     str(EX / "heater_ok.csv"), str(EX / "heater_overshoot.csv")],
     "monitor planar_reach --json": [sys.executable, "-m", "stlctl", "monitor", str(EX / "planar_reach.stl"),
@@ -46,6 +48,8 @@ def wall(cmd: list[str]) -> float:
 
 
 def imports_torch(cmd: list[str]) -> bool:
+    if "import torch" in cmd[-1]:
+        return True
     res = subprocess.run([cmd[0], "-X", "importtime", *cmd[1:]], capture_output=True, text=True, cwd=REPO)
     return any(line.rstrip().endswith("| torch") for line in res.stderr.splitlines())
 

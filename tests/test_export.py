@@ -129,3 +129,25 @@ def test_export_command(run_dir: Path, tmp_path: Path) -> None:
     assert (tmp_path / "c" / RUNTIME).is_file()
     res = CliRunner().invoke(app, ["export", str(run_dir), "--out", str(tmp_path / "d"), "--cycle", "9"])
     assert res.exit_code == 1 and "cycle 9 has no policy" in res.output
+
+
+def test_signals_that_are_not_affine_are_refused() -> None:
+    import torch
+
+    from stlctl.export.writer import _linear_signals
+
+    class Lin:  # the part of the filter's SignalLinearizer the exporter reads
+        vars = (("p", 0), ("p", 1))
+
+        def __init__(self, h) -> None:  # noqa: ANN001
+            self.h = h
+
+    class Filt:
+        def __init__(self, h) -> None:  # noqa: ANN001
+            self.lin = Lin(h)
+
+    S, s0 = _linear_signals(Filt(lambda X: X[:, :2] * 2.0 + torch.tensor([1.0, -3.0], dtype=X.dtype)), 4)
+    np.testing.assert_allclose(S, [[2, 0, 0, 0], [0, 2, 0, 0]], atol=1e-12)
+    np.testing.assert_allclose(s0, [1.0, -3.0], atol=1e-12)
+    with pytest.raises(ExportError, match="p are not affine in the state"):
+        _linear_signals(Filt(lambda X: torch.stack([torch.cos(X[:, 0]), X[:, 1]], -1)), 4)

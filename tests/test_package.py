@@ -115,3 +115,12 @@ def test_written_files_respect_the_umask(tmp_path: Path) -> None:
         os.umask(old)
     assert (tmp_path / "a.json").stat().st_mode & 0o777 == 0o644
     assert (tmp_path / "b.json").stat().st_mode & 0o777 == 0o600
+
+
+def test_shell_completion_is_on() -> None:
+    from typer.testing import CliRunner
+
+    from stlctl.cli import app
+
+    r = CliRunner().invoke(app, ["--help"])
+    assert r.exit_code == 0 and "--install-completion" in r.output and "--show-completion" in r.output
