@@ -193,6 +193,8 @@ def test_user_check_descriptor_errors_pass_through(tmp_path: Path) -> None:
     with pytest.raises(DescriptorError) as info:
         load_robot(write(tmp_path, src, cls="Checked"))
     assert info.value.key == "params.mass"
+    buggy = src.replace('raise DescriptorError(robot.path, "params.mass", "must be given")', "robot.params['mass']")
+    assert "check_descriptor failed: KeyError: 'mass'" in str(error_of(write(tmp_path, buggy, cls="Checked")))
 
 
 def test_entry_point_from_an_installed_distribution(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -117,7 +117,12 @@ class UserSystem(System):
                                   "sample_initial_state(rng))")
         user_check = getattr(cls.user_cls, "check_descriptor", None)
         if user_check is not None:
-            user_check(robot)  # the user's own DescriptorErrors pass through unchanged
+            try:
+                user_check(robot)
+            except UserError:  # the user's own DescriptorErrors pass through unchanged
+                raise
+            except Exception as exc:  # noqa: BLE001 - a bug in the user's check: say where, no traceback
+                raise fail(f"check_descriptor failed: {describe(exc)}") from None
         system = None
         try:
             system = cls(robot)
