@@ -51,7 +51,8 @@ def imports_torch(cmd: list[str]) -> bool:
     if "import torch" in cmd[-1]:
         return True
     res = subprocess.run([cmd[0], "-X", "importtime", *cmd[1:]], capture_output=True, text=True, cwd=REPO)
-    return any(line.rstrip().endswith("| torch") for line in res.stderr.splitlines())
+    return any(line.rsplit("|", 1)[-1].strip() == "torch" for line in res.stderr.splitlines()
+               if line.startswith("import time:"))
 
 
 def main() -> None:
