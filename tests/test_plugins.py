@@ -18,6 +18,7 @@ import torch
 from stlctl.errors import UserError
 from stlctl.robots import system as system_mod
 from stlctl.robots.descriptor import DescriptorError, load_robot
+from stlctl.robots.plugins import copy_user_modules
 from stlctl.robots.user_system import UserSystemError
 
 _COUNTER = itertools.count()
@@ -216,3 +217,26 @@ def test_entry_point_from_an_installed_distribution(tmp_path: Path, monkeypatch:
     path.write_text(DESCRIPTOR.format(system="broken_ep", signals="x: {state: [x]}"))
     msg = str(error_of(path))
     assert "entry point 'broken_ep' (usersys_ep:Missing)" in msg and "cannot be loaded" in msg
+
+
+def test_a_run_directory_gets_a_copy_of_the_users_module(tmp_path: Path) -> None:
+    path = write(tmp_path, GOOD)
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "robot.yaml").write_text(path.read_text())
+    assert copy_user_modules(path, run) == [run / f"{path.stem}.py"]
+    sys.modules.pop(path.stem, None)  # a fresh process: the copy next to the run's robot.yaml is found
+    (tmp_path / f"{path.stem}.py").unlink()
+    assert load_robot(run / "robot.yaml").make_system().reset(np.zeros(2)).shape == (2,)
+    pkg = tmp_path / "pkgsys_x"
+    (pkg / "__pycache__").mkdir(parents=True)
+    (pkg / "__init__.py").write_text(textwrap.dedent(GOOD))
+    (pkg / "__pycache__" / "junk.pyc").write_bytes(b"x")
+    desc = tmp_path / "p.yaml"
+    desc.write_text(DESCRIPTOR.format(system="pkgsys_x.sub:Mass", signals="x: {state: [x]}"))
+    assert copy_user_modules(desc, run) == [run / "pkgsys_x"]
+    assert (run / "pkgsys_x" / "__init__.py").exists() and not (run / "pkgsys_x" / "__pycache__").exists()
+    desc.write_text(DESCRIPTOR.format(system="point_mass", signals="x: {state: [x]}"))
+    assert copy_user_modules(desc, run) == []
+    desc.write_text(DESCRIPTOR.format(system="installed_elsewhere:Cls", signals="x: {state: [x]}"))
+    assert copy_user_modules(desc, run) == []

@@ -32,8 +32,11 @@ from __future__ import annotations
 
 import importlib
 import importlib.metadata
+import shutil
 import sys
 from pathlib import Path
+
+import yaml
 
 from stlctl.robots.errors import DescriptorError
 from stlctl.robots.system import System, register_system, systems
@@ -114,3 +117,33 @@ def import_class(target: str, directory: Path, descriptor: Path | str) -> object
             raise _err(descriptor, f"module {module_name!r} ({where}) has no attribute {attr!r}")
         obj = getattr(obj, part)
     return obj
+
+
+def copy_user_modules(descriptor: Path, dest: Path) -> list[Path]:
+    """Copy the module a descriptor's ``system: "mod:Class"`` names into ``dest``, if it lies next to
+    the descriptor (``mod.py``, or the package directory ``mod/``); returns what was copied.
+
+    A run directory keeps a copy of its descriptor; with this copy of the code beside it, resuming or
+    evaluating the run imports the same dynamics its data came from. Modules found elsewhere on
+    ``sys.path`` (installed packages, entry points) are not copied: they resolve from there again.
+    """
+    try:
+        raw = yaml.safe_load(Path(descriptor).read_text())
+    except (OSError, yaml.YAMLError):
+        return []
+    system = raw.get("system") if isinstance(raw, dict) else None
+    if not isinstance(system, str) or ":" not in system:
+        return []
+    top = system.partition(":")[0].strip().split(".")[0]
+    here = Path(descriptor).resolve().parent
+    if here == Path(dest).resolve():
+        return []
+    copied = []
+    if (here / top).is_dir():
+        shutil.copytree(here / top, Path(dest) / top, ignore=shutil.ignore_patterns("__pycache__"),
+                        dirs_exist_ok=True)
+        copied.append(Path(dest) / top)
+    elif (here / f"{top}.py").is_file():
+        shutil.copy2(here / f"{top}.py", Path(dest) / f"{top}.py")
+        copied.append(Path(dest) / f"{top}.py")
+    return copied
