@@ -54,6 +54,7 @@ Covariance = Callable[[np.ndarray, np.ndarray], object]  # (x (n,), u (m,)) -> S
 EIG_REL = 1e-12
 TIMES = ("dynamics_ms", "jacobian_ms", "covariance_ms", "assemble_ms", "solve_ms", "polish_ms")
 MODIFIED_TOL = 1e-6   # |u_safe - u_nom| above this (relative to the box) counts as a modification
+PRUNE_MIN_ROWS = 16   # from this many rows on (fleets of 6+), rows that cannot bind leave the program (_solve)
 
 
 class FilterModel(Protocol):
@@ -107,6 +108,8 @@ class CBFFilter:
         self.w = np.asarray(cfg.weight_vector(self.m), dtype=np.float64)
         self.qp = make_qp(cfg.backend, self.w, cfg.slack_penalty, dims,
                           cfg.clarabel_settings())
+        self.soc_dims = tuple(dims[j] for j in soc_rows)
+        self._pruned: dict[int, object] = {}   # kept linear rows -> program (see _solve)
 
     @classmethod
     def from_model(cls, barriers: Sequence, robot, model: FilterModel, cfg: CBFConfig | None = None,
@@ -178,6 +181,29 @@ class CBFFilter:
         """``b_j`` on a real state ``(n,)`` (:meth:`stlctl.safety.barriers.BarrierRows.values`)."""
         return self.rows.values(x)
 
+    def _solve(self, lo, hi, a, g, P, r) -> QPResult:
+        """The program on every row, or, with >= PRUNE_MIN_ROWS rows on Clarabel, on those that can bind.
+
+        A linear row whose worst case over the box, ``g_j + sum_i min(a_ji lo_i, a_ji hi_i)``, is >= 0
+        holds for every feasible ``du`` with ``e_j = 0``: leaving it out changes neither the feasible set
+        nor the optimum. At 12 robots (66 pair rows, mostly far apart) a step keeps ~4 of 114 rows: the
+        solve drops from ~20 to ~1 ms. One program per number of kept linear rows, built on first use;
+        SOC rows are always kept (after the linear ones, in row order, as the full program has them).
+        """
+        if self.R < PRUNE_MIN_ROWS or self.cfg.backend != "clarabel":
+            return self.qp.solve(lo, hi, a, g, P, r)
+        lin = np.flatnonzero(~self.is_soc & (g + np.minimum(a * lo, a * hi).sum(1) < 0.0))
+        rows = np.r_[lin, np.flatnonzero(self.is_soc)]
+        qp = self._pruned.get(len(lin))
+        if qp is None:
+            qp = self._pruned[len(lin)] = make_qp("clarabel", self.w, self.cfg.slack_penalty,
+                                                  (0,) * len(lin) + self.soc_dims, self.cfg.clarabel_settings())
+        res = qp.solve(lo, hi, a[rows], g[rows], P, r)
+        e = np.zeros(self.R)
+        e[rows] = res.e
+        res.e = e
+        return res
+
     # ------------------------------------------------------------------ the filter step
     def certify(self, x, u_nom, t: int) -> tuple[np.ndarray, dict]:
         """Safe control for state ``x (n,)``, nominal ``u_nom (m,)`` at step ``t``; see module docstring.
@@ -237,7 +263,7 @@ class CBFFilter:
             res = QPResult(np.zeros(self.m), np.zeros(R), "nominal safe", True, 0, 0.0)
         else:
             lo, hi = self.u_low - u_nom, self.u_high - u_nom
-            res = self.qp.solve(lo, hi, a, g, P, r)
+            res = self._solve(lo, hi, a, g, P, r)
             # Only slack-carrying solutions need it: without slack the objective is O(|du|^2) and the
             # relative gap of 1e-10 already pins u to ~1e-8.
             if res.ok and cfg.polish and (res.e > cfg.slack_tol).any():
