@@ -5,7 +5,7 @@ prints the result with rich; :func:`stlctl.cli.app.boundary` decides how failure
 command modules import the library lazily, inside the commands, so ``stlctl --help`` stays fast.
 """
 
-from stlctl.cli import export_cmd, resources_cmd, spec_cmds, train_cmds  # noqa: F401 - registers commands
+from stlctl.cli import export_cmd, resources_cmd, spec_cmds, sweep_cmd, train_cmds  # noqa: F401 - registers commands
 from stlctl.cli.app import app
 
 __all__ = ["app"]

@@ -172,7 +172,8 @@ def eval_cmd(
 
 @app.command("report")
 def report_cmd(
-    runs: Annotated[list[Path], typer.Argument(help="Run directories (e.g. the same task with several seeds).")],
+    runs: Annotated[list[Path], typer.Argument(help="Run directories (e.g. the same task with several seeds), "
+                                              "or one `stlctl sweep` folder.")],
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON (every cycle's evaluation, wall time per "
                                           "phase) instead of Markdown.")] = False,
     episodes_dir: Annotated[Path | None, typer.Option("--episodes", help="An `stlctl eval --out` directory: also "
@@ -181,8 +182,14 @@ def report_cmd(
     """Per-cycle tables (Markdown, the paper's Table I form) of one or more runs, their wall time per
     phase and step latencies, and their spread across runs (seeds)."""
     with boundary():
+        from stlctl.api.sweep import is_sweep, sweep_report
         from stlctl.api.training import report_text
 
+        if len(runs) == 1 and is_sweep(runs[0]) and not as_json:  # a sweep folder: per grid point, over seeds
+            text, csv_path = sweep_report(runs[0])
+            out.print(text, markup=False, soft_wrap=True)
+            out.print(f"\nCSV: {csv_path}", markup=False)
+            return
         if as_json:
             from stlctl.api.jsonout import dumps
             from stlctl.api.scripting import report_doc
