@@ -165,13 +165,16 @@ def run_sweep(out: Path, trials: list[Trial], robot: str, base: dict[str, Any] |
               backend: str = "ray", address: str | None = None, workers: int | None = None,
               on_result: Callable[[Trial, Result], None] | None = None) -> dict[str, Result]:
     """Run (or skip, or resume) every trial under ``out``; the manifest is rewritten after each one.
+    ``base`` (nested like ``--set``) applies to every trial, with ``eval_workers: 1`` by default.
     Returns ``{trial name: result}``; failed trials have ``status == "failed"`` and an ``error``."""
     if backend not in ("ray", "local"):
         raise SweepError(f"--backend {backend!r}: expected ray or local")
     if backend == "local" and address is not None:
         raise SweepError("--address needs --backend ray")
     out = Path(out).resolve()
-    base = base or {}
+    # one trial = one core: evaluation in the trial's own process unless the settings say otherwise
+    # (its numbers do not depend on the worker count)
+    base = {"eval_workers": 1, **(base or {})}
     doc = open_manifest(out, robot, base, trials)
     save_manifest(out, doc)
     results: dict[str, Result] = {}
