@@ -268,3 +268,17 @@ def test_shipped_arm_specs_check_and_their_safety_is_cbf_compatible(spec):
     s = load_spec(ROBOTS_DIR.parent / "specs" / f"{spec}.stl", robot)
     assert s.horizon <= robot.train["run_steps"]
     assert [b.kind for b in s.barriers] == ["affine", "affine", "convex quadratic"]
+
+
+def test_reset_is_a_full_reset(arm):
+    """The same start and controls give the same states whatever ran before (held fingers too)."""
+    rng = np.random.default_rng(4)
+    x0 = arm.sample_initial_state(rng)
+    us = rng.uniform(arm.u_low, arm.u_high, size=(3, arm.n))
+    arm.reset(x0)
+    first = [arm.step(u) for u in us]
+    arm.reset(arm.sample_initial_state(rng))
+    for u in us:
+        arm.step(-u)
+    arm.reset(x0)
+    np.testing.assert_array_equal(np.array([arm.step(u) for u in us]), np.array(first))
