@@ -151,3 +151,45 @@ def test_signals_that_are_not_affine_are_refused() -> None:
     np.testing.assert_allclose(s0, [1.0, -3.0], atol=1e-12)
     with pytest.raises(ExportError, match="p are not affine in the state"):
         _linear_signals(Filt(lambda X: torch.stack([torch.cos(X[:, 0]), X[:, 1]], -1)), 4)
+
+
+ARM_TINY = ["--set", "n_init_runs=4", "--set", "runs_per_cycle=1", "--set", "eval_episodes=1",
+            "--set", "model.max_epochs=3", "--set", "policy.layers=1", "--set", "policy.width=8",
+            "--set", "improve.n_rollouts=8", "--set", "improve.max_iterations=2", "--set", "improve.min_iterations=1",
+            "--set", "improve.val_size=8", "--set", "improve.val_every=1"]
+
+
+@pytest.mark.slow
+def test_an_arm_exports_with_its_forward_kinematics(tmp_path: Path) -> None:
+    """Baxter's barrier signal (the tool point, a URDF link position) runs as numpy FK in the export."""
+    run = tmp_path / "bx"
+    cmd = [sys.executable, "-m", "stlctl", "train", "baxter_pick_place", "--robot", "baxter", "--run", str(run),
+           "--cycles", "1", "--seed", "0", *ARM_TINY]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env={**os.environ, "OMP_NUM_THREADS": "1"})
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    out = export_run(run, tmp_path / "ctrl")
+    meta = json.loads((out / "controller.json").read_text())
+    assert "chain" in meta["filter"]["signal_maps"]["groups"]
+    ctrl = stlctl.Controller.load(run)
+    from stlctl.api.authoring import sample_starts
+
+    rng = np.random.default_rng(0)
+    eps = []
+    for x in sample_starts(ctrl.robot, 10, seed=0):          # 10 runs of 20 states: joints wander off
+        ep = [x]
+        for _ in range(19):
+            x = x.copy()
+            x[:7] += rng.normal(0.0, 0.05, 7)
+            ep.append(x)
+        eps.append(np.array(ep))
+    states = np.array(eps)
+    np.save(tmp_path / "states.npy", states)
+    res = subprocess.run([sys.executable, "-c", BLOCKED, str(out), str(tmp_path / "states.npy")],
+                         capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert res.returncode == 0, res.stderr[-3000:]
+    got = json.loads(res.stdout)
+    for use in (True, False):
+        ref, modified = _in_package(ctrl, states, use)
+        np.testing.assert_allclose(np.array(got[str(use)]["u"]), ref, rtol=0, atol=1e-6)
+        assert got[str(use)]["modified"] == modified
+    assert got["True"]["modified"] > 0

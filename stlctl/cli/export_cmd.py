@@ -25,5 +25,5 @@ def export_cmd(
         from stlctl.export import RUNTIME, export_run
 
         path = export_run(run_dir, out_dir, cycle)
-        out.print(f"wrote {path}/ ({RUNTIME}, controller.npz, controller.json, _qp.py, _polish.py); "
-                  "needs numpy and clarabel only")
+        out.print(f"wrote {path}/ ({RUNTIME}, controller.npz, controller.json, _qp.py, _polish.py, _fk.py); "
+                  "needs numpy and clarabel only", soft_wrap=True)

@@ -11,9 +11,10 @@ safety filter, in numpy + clarabel only (no torch, no pybullet, no stlctl).
     ctrl.last_info                   # u_nom, u, t, and the filter's info (active rows, margins, ...)
 
 Files next to this one: controller.npz (weights and the filter's problem data), controller.json
-(sizes, names, settings, provenance), _qp.py and _polish.py (the filter's convex program, copied
-verbatim from stlctl). The step methods below are stlctl's own numpy code, copied by the exporter
-(FastPolicy, NumpyModel, CBFFilter.certify); they give the same controls as the package.
+(sizes, names, settings, provenance), _qp.py and _polish.py (the filter's convex program) and
+_fk.py (an arm's forward kinematics), copied verbatim from stlctl. The step methods below are
+stlctl's own numpy code, copied by the exporter (FastPolicy, NumpyModel, CBFFilter.certify);
+they give the same controls as the package.
 """
 
 from __future__ import annotations
@@ -63,6 +64,38 @@ class LinearSignals:
         return self.values(x_now), self.values(x_next), self.S
 
 
+class MapSignals:
+    """Barrier signals of a robot whose signals are not all affine (an arm's link positions): per
+    signal an affine map or a URDF chain (stlctl's ``link_position``), ``J`` by central differences
+    in the package's scheme (step ``step * max(1, |x_i|)``, only the state components they read)."""
+
+    def __init__(self, z: dict[str, np.ndarray], meta: dict[str, Any]) -> None:
+        self.groups = []
+        for g, kind in enumerate(meta["groups"]):
+            pre = f"filter.sig.{g}."
+            self.groups.append((kind, {k[len(pre):]: v for k, v in z.items() if k.startswith(pre)}))
+        self.vars = [tuple(v) for v in meta["vars"]]      # (group, component) per stacked signal
+        self.step, self.cols = float(meta["step"]), np.asarray(meta["cols"], dtype=np.int64)
+
+    def h(self, X: np.ndarray) -> np.ndarray:
+        outs = [g["S"] @ X.T + g["s0"][:, None] if kind == "affine" else _sibling("_fk").chain(g, X).T
+                for kind, g in self.groups]
+        return np.stack([outs[g][k] for g, k in self.vars], axis=-1)
+
+    def values(self, x: np.ndarray) -> np.ndarray:
+        return self.h(np.asarray(x, dtype=np.float64)[None])[0]
+
+    def __call__(self, x_now: np.ndarray, x_next: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        c, n = len(self.cols), x_next.shape[0]
+        hv = self.step * np.maximum(1.0, np.abs(x_next[self.cols]))
+        eye = np.eye(n)[self.cols]
+        X = np.vstack([x_next, x_now, x_next + eye * hv[:, None], x_next - eye * hv[:, None]])
+        H = self.h(X)
+        J = np.zeros((H.shape[1], n))
+        J[:, self.cols] = (H[2:c + 2] - H[c + 2:]).T / (2.0 * hv)
+        return H[1], H[0], J
+
+
 class Rows:
     """Barrier rows ``b_j(s) = s'Q_j s + q_j's + c_j``."""
 
@@ -75,7 +108,7 @@ class Rows:
 
 
 _qp = _sibling("_qp")
-QPResult, polish = _qp.QPResult, _sibling("_polish").polish
+QPResult, make_qp, polish = _qp.QPResult, _qp.make_qp, _sibling("_polish").polish
 
 # @@STEPS@@
 
@@ -113,17 +146,20 @@ class Model(_ModelSteps):
 class Filter(_FilterSteps):
     def __init__(self, z: dict[str, np.ndarray], meta: dict[str, Any], model: Model) -> None:
         f = meta["filter"]
-        self.cfg = SimpleNamespace(**f["cfg"])
+        settings = dict(f["clarabel"])
+        self.cfg = SimpleNamespace(**{**f["cfg"], "backend": "clarabel"}, clarabel_settings=lambda: dict(settings))
         self.n, self.m, self.R = meta["n_state"], meta["n_control"], f["R"]
         self.u_low, self.u_high = z["filter.u_low"], z["filter.u_high"]
         self.u_scale = float(max(1.0, np.max(self.u_high - self.u_low)))
         for k in ("a_win", "b_win", "lam_rows", "q", "c", "is_soc", "Lt", "soc_of_row", "w"):
             setattr(self, k, z[f"filter.{k}"])
         self.rows = Rows(z["filter.Q"], self.q, self.c)
-        self.lin = LinearSignals(z["filter.S"], z["filter.s0"])
+        self.lin = LinearSignals(z["filter.S"], z["filter.s0"]) if "filter.S" in z else MapSignals(z, f["signal_maps"])
         self.dynamics, self.covariance = model.dynamics, model.covariance
         self.n_infeasible = 0
-        self.qp = _qp.make_qp("clarabel", self.w, self.cfg.slack_penalty, f["soc_dims"], f["clarabel"])
+        self.qp = make_qp("clarabel", self.w, self.cfg.slack_penalty, f["soc_dims"], settings)
+        self.soc_dims = tuple(k for k in f["soc_dims"] if k > 0)
+        self._pruned: dict[int, Any] = {}
 
 
 class Controller:

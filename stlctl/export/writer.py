@@ -34,17 +34,25 @@ class ExportError(UserError):
     """The run cannot be exported (e.g. a barrier signal the runtime cannot evaluate)."""
 
 
+SKIP = {"__init__", "_check", "from_model"}  # construction (the runtime builds from arrays) and torch-only checks
+
+
+def _methods(cls: type) -> list[str]:
+    """Every method the class defines (plain and static), in source order, but construction: what its
+    step methods may call, so that a new helper in the package travels with them."""
+    return [name for name, v in vars(cls).items() if name not in SKIP
+            and (inspect.isfunction(v) or isinstance(v, staticmethod))]
+
+
 def _steps() -> str:
     """The ``_PolicySteps``, ``_ModelSteps``, ``_FilterSteps`` classes from the package's sources."""
     from stlctl.learn.fastmodel import NumpyModel
     from stlctl.learn.policy import FastPolicy
     from stlctl.safety import cbf
 
-    parts = [f"MODIFIED_TOL = {cbf.MODIFIED_TOL!r}\n"]
-    for name, cls, methods in (("_PolicySteps", FastPolicy, ("reset", "__call__")),
-                               ("_ModelSteps", NumpyModel, ("reseed", "_mlp", "_masks", "dynamics", "covariance")),
-                               ("_FilterSteps", cbf.CBFFilter, ("reseed", "_holds", "_sigma", "certify"))):
-        body = [inspect.getsource(getattr(cls, m)) for m in methods]
+    parts = [f"MODIFIED_TOL = {cbf.MODIFIED_TOL!r}\nPRUNE_MIN_ROWS = {getattr(cbf, 'PRUNE_MIN_ROWS', 10**9)!r}\n"]
+    for name, cls in (("_PolicySteps", FastPolicy), ("_ModelSteps", NumpyModel), ("_FilterSteps", cbf.CBFFilter)):
+        body = [inspect.getsource(getattr(cls, m)) for m in _methods(cls)]
         parts.append(f"class {name}:\n    \"\"\"Copied from {cls.__module__}.{cls.__qualname__}.\"\"\"\n\n"
                      + "\n".join(body))
     return "\n\n".join(parts)
@@ -76,6 +84,71 @@ def _linear_signals(filt: Any, n: int) -> tuple[np.ndarray, np.ndarray]:
     return S, s0
 
 
+def _affine_fit(fn: Any, n: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """``S, s0`` if ``fn(x) = S x + s0`` on random states (to 1e-9), else None."""
+    import torch
+
+    X = np.random.default_rng(0).normal(0.0, 2.0, (64, n))
+    with torch.no_grad():
+        H = fn(torch.from_numpy(X)).reshape(len(X), -1).numpy()
+    A = np.hstack([X, np.ones((len(X), 1))])
+    coef, *_ = np.linalg.lstsq(A, H, rcond=None)
+    if np.abs(A @ coef - H).max() > 1e-9 * (1.0 + np.abs(H).max()):
+        return None
+    S, s0 = coef[:n].T.copy(), coef[n].copy()
+    S[np.abs(S) < 1e-12], s0[np.abs(s0) < 1e-12] = 0.0, 0.0
+    return S, s0
+
+
+def _chain_arrays(fn: Any, n: int) -> dict[str, np.ndarray] | None:
+    """A URDF ``link_position`` signal as chain data for the runtime's numpy forward kinematics.
+
+    The map is a closure over stlctl's :class:`~stlctl.robots.urdf.Kinematics`, the link and the
+    offset; the data are read from it and the numpy result is checked against the map on random
+    states (to 1e-9 m) before it is used, so a map of another form is refused, never mis-exported.
+    """
+    import torch
+
+    cells = dict(zip(fn.__code__.co_freevars, [c.cell_contents for c in fn.__closure__ or ()], strict=True))
+    kin, link, off = cells.get("kin"), cells.get("name"), cells.get("off")
+    if not (hasattr(kin, "steps") and isinstance(link, str) and off is not None and np.shape(off) == (3,)):
+        return None
+    steps = kin.steps(link)
+    codes = {"none": 0, "revolute": 1, "prismatic": 2}
+    c = {"rot": np.stack([st.rot for st in steps]), "xyz": np.stack([st.xyz for st in steps]),
+         "axis": np.stack([st.axis for st in steps]), "index": np.array([st.index for st in steps]),
+         "held": np.array([st.held for st in steps], dtype=np.float64),
+         "kind": np.array([codes[st.kind] for st in steps]), "off": np.asarray(off, dtype=np.float64)}
+    from stlctl.export.fk import chain
+
+    X = np.random.default_rng(1).normal(0.0, 1.5, (64, n))
+    with torch.no_grad():
+        want = fn(torch.from_numpy(X)).numpy()
+    if np.abs(chain(c, X) - want).max() > 1e-9:
+        return None
+    return c
+
+
+def _map_signals(filt: Any, robot: Any) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Per barrier signal an affine map or a chain; an ExportError for anything else."""
+    names = list(dict.fromkeys(name for name, _ in filt.lin.vars))
+    z: dict[str, np.ndarray] = {}
+    kinds = []
+    for g, name in enumerate(names):
+        fn = robot.signals[name].fn
+        aff = _affine_fit(fn, robot.n_state)
+        chain = None if aff is not None else _chain_arrays(fn, robot.n_state)
+        if aff is None and chain is None:
+            raise ExportError(f"barrier signal {name!r} ({robot.signals[name].source or 'a map'}) is neither affine "
+                              "in the state nor a URDF link position: the standalone runtime cannot evaluate it")
+        parts = {"S": aff[0], "s0": aff[1]} if aff is not None else chain
+        z.update({f"filter.sig.{g}.{k}": v for k, v in parts.items()})  # type: ignore[union-attr]
+        kinds.append("affine" if aff is not None else "chain")
+    meta = {"groups": kinds, "vars": [[names.index(nm), int(k)] for nm, k in filt.lin.vars],
+            "step": float(filt.lin.step), "cols": [int(c) for c in filt.lin.cols]}
+    return z, meta
+
+
 def _policy_arrays(fast: Any) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     z = {f"policy.W.{k}": W for k, W in enumerate(fast.W)}
     z.update({"policy.head": fast.head, "policy.u_half": fast.u_half, "policy.u_mid": fast.u_mid})
@@ -96,16 +169,23 @@ def _model_arrays(snap: Any) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     return z, meta
 
 
-def _filter_arrays(filt: Any, n: int) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    S, s0 = _linear_signals(filt, n)
+def _filter_arrays(filt: Any, robot: Any) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     z = {f"filter.{k}": np.asarray(getattr(filt, k)) for k in
          ("u_low", "u_high", "a_win", "b_win", "lam_rows", "q", "c", "Q", "is_soc", "Lt", "soc_of_row", "w")}
-    z.update({"filter.S": S, "filter.s0": s0})
+    maps = None
+    try:  # all barrier signals affine in the state: one matrix, exact Jacobian
+        S, s0 = _linear_signals(filt, robot.n_state)
+        z.update({"filter.S": S, "filter.s0": s0})
+    except ExportError:
+        zs, maps = _map_signals(filt, robot)
+        z.update(zs)
     cfg = filt.cfg
     soc_dims = [int((filt.soc_of_row == j).sum()) for j in range(filt.R)]
     meta = {"R": filt.R, "soc_dims": soc_dims, "clarabel": cfg.clarabel_settings(),
-            "cfg": {k: getattr(cfg, k) for k in ("alpha", "slack_penalty", "slack_tol", "skip_if_safe", "polish")},
-            "rows": [b.label or b.kind for b in filt.barriers], "signals": [list(v) for v in filt.lin.vars]}
+            "cfg": {k: getattr(cfg, k) for k in ("alpha", "slack_penalty", "slack_tol", "skip_if_safe", "polish",
+                                                 "backend")},
+            "rows": [b.label or b.kind for b in filt.barriers], "signals": [list(v) for v in filt.lin.vars],
+            "signal_maps": maps}
     return z, meta
 
 
@@ -127,7 +207,7 @@ def export_controller(ctrl: Any, out: str | Path, provenance: dict[str, Any] | N
         if snap is None or not hasattr(snap, "f_hidden"):
             raise ExportError("the filter's model is not the numpy snapshot (cbf.backend / fast path off?)")
         zm, meta["model"] = _model_arrays(snap)
-        zf, meta["filter"] = _filter_arrays(ctrl.filter, robot.n_state)
+        zf, meta["filter"] = _filter_arrays(ctrl.filter, robot)
         z.update(zm)
         z.update(zf)
     out.mkdir(parents=True, exist_ok=True)
@@ -138,6 +218,7 @@ def export_controller(ctrl: Any, out: str | Path, provenance: dict[str, Any] | N
 
     shutil.copyfile(qp.__file__, out / "_qp.py")
     shutil.copyfile(polish.__file__, out / "_polish.py")
+    shutil.copyfile(Path(__file__).with_name("fk.py"), out / "_fk.py")
     (out / "README.md").write_text((ast.get_docstring(ast.parse(TEMPLATE.read_text())) or "") + "\n")
     return out
 
