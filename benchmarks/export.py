@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/export.py [--run RUN] [--steps 2000]
 
-Without ``--run`` it trains a point-mass run with the default network sizes (LSTM 3 x 64, model
+Without ``--run`` it trains a point-mass (or ``--robot baxter``) run with the default network sizes (LSTM 3 x 64, model
 2 x 128) but almost no training (the latency does not depend on how well it was trained), exports
 it, and times ``act(x)`` with and without the filter over runs of 20 states that head for the
 obstacle (so the filter's rows are active and it solves QPs). The exported controller runs in a
@@ -45,8 +45,21 @@ QUICK = ["--set", "n_init_runs=8", "--set", "runs_per_cycle=2", "--set", "eval_e
          "--set", "improve.min_iterations=1", "--set", "improve.val_size=8", "--set", "improve.val_every=1"]
 
 
-def states(runs: int, seed: int = 0) -> np.ndarray:
+def states(runs: int, robot: str, seed: int = 0) -> np.ndarray:
     rng = np.random.default_rng(seed)
+    if robot == "baxter":  # starts from the robot's own distribution, joints wandering off (the filter works)
+        import stlctl
+        from stlctl.api.authoring import sample_starts
+
+        eps = []
+        for x in sample_starts(stlctl.load_robot("baxter"), runs, seed):
+            ep = [x]
+            for _ in range(19):
+                x = x.copy()
+                x[:7] += rng.normal(0.0, 0.05, 7)
+                ep.append(x)
+            eps.append(np.array(ep))
+        return np.array(eps)
     eps = []
     for _ in range(runs):
         start = np.array([rng.uniform(-1.6, -1.2), rng.uniform(-0.3, 0.3)])
@@ -76,20 +89,21 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--run", type=Path, help="a trained run (default: a quick point-mass run)")
     ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("--robot", choices=["point_mass", "baxter"], default="point_mass",
+                    help="the robot of the quick run (and of the states)")
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp())
     run = args.run
     if run is None:
-        from stlctl.resources import find_spec
-
+        spec = {"point_mass": "point_mass_reach", "baxter": "baxter_pick_place"}[args.robot]
         run = tmp / "run"
-        subprocess.run([sys.executable, "-m", "stlctl", "train", str(find_spec("point_mass_reach")), "--robot",
-                        "point_mass", "--run", str(run), "--cycles", "1", *QUICK], check=True,
+        subprocess.run([sys.executable, "-m", "stlctl", "train", spec, "--robot", args.robot,
+                        "--run", str(run), "--cycles", "1", *QUICK], check=True,
                        capture_output=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
     from stlctl.export import export_run
 
     out = export_run(run, tmp / "ctrl")
-    xs = states(max(1, args.steps // 20))
+    xs = states(max(1, args.steps // 20), args.robot)
     np.save(tmp / "x.npy", xs)
     res = subprocess.run([sys.executable, "-c", TIMING, str(out), str(tmp / "x.npy")], check=True,
                          capture_output=True, text=True)
