@@ -171,18 +171,13 @@ def test_an_arm_exports_with_its_forward_kinematics(tmp_path: Path) -> None:
     meta = json.loads((out / "controller.json").read_text())
     assert "chain" in meta["filter"]["signal_maps"]["groups"]
     ctrl = stlctl.Controller.load(run)
-    from stlctl.api.authoring import sample_starts
+    import importlib.util
 
-    rng = np.random.default_rng(0)
-    eps = []
-    for x in sample_starts(ctrl.robot, 10, seed=0):          # 10 runs of 20 states: joints wander off
-        ep = [x]
-        for _ in range(19):
-            x = x.copy()
-            x[:7] += rng.normal(0.0, 0.05, 7)
-            ep.append(x)
-        eps.append(np.array(ep))
-    states = np.array(eps)
+    bench_file = Path(__file__).parents[1] / "benchmarks" / "export.py"   # the benchmark's states
+    spec = importlib.util.spec_from_file_location("bench_export", bench_file)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    states = bench.states(10, "baxter")                       # 10 runs of 20 states from the starts, joints wandering
     np.save(tmp_path / "states.npy", states)
     res = subprocess.run([sys.executable, "-c", BLOCKED, str(out), str(tmp_path / "states.npy")],
                          capture_output=True, text=True, timeout=120, cwd=tmp_path)
