@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from stlctl.atomic import atomic_write_bytes, atomic_write_text
+from stlctl.atomic import atomic_write_bytes, atomic_write_text, json_plain
 from stlctl.errors import UserError
 
 FORMAT_VERSION = 1
@@ -203,7 +203,8 @@ class RunDir:
         last line is skipped by :meth:`metrics`)."""
         rec = {"event": event, "time": datetime.now().isoformat(timespec="seconds"), **fields}
         with open(self.path / "metrics.jsonl", "a") as fh:
-            fh.write(json.dumps(rec, default=_jsonable) + "\n")
+            # non-finite numbers as null: every line is strict JSON
+            fh.write(json.dumps(json_plain(rec), default=_jsonable, allow_nan=False) + "\n")
             fh.flush()
             os.fsync(fh.fileno())
 

@@ -124,3 +124,17 @@ def test_shell_completion_is_on() -> None:
 
     r = CliRunner().invoke(app, ["--help"])
     assert r.exit_code == 0 and "--install-completion" in r.output and "--show-completion" in r.output
+
+
+def test_metrics_lines_are_strict_json(tmp_path: Path) -> None:
+    import json
+    import math
+
+    from stlctl.runs import RunDir
+
+    run = RunDir(tmp_path)
+    run.log("model", val_loss=float("nan"), best=float("inf"), ok=1.5)
+    line = (tmp_path / "metrics.jsonl").read_text()
+    assert "NaN" not in line and "Infinity" not in line
+    rec = json.loads(line)
+    assert rec["val_loss"] is None and rec["best"] is None and math.isclose(rec["ok"], 1.5)
