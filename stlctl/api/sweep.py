@@ -9,7 +9,8 @@ directory with steps left), so a sweep's run directory is an ordinary one. A fai
 recorded (``status: failed`` and the one-line reason in the manifest) and the others go on.
 
 Ray: ``address=None`` starts a local Ray for the sweep (``workers`` CPUs, one trial per CPU) and
-stops it afterwards; ``"auto"`` or ``"ray://host:10001"`` joins an existing cluster (every node
+stops it afterwards (unless ``RAY_ADDRESS`` names a cluster); ``"auto"``, ``"HOST:6379"`` or
+``"ray://host:10001"`` joins an existing cluster (every node
 needs stlctl installed and the output folder on a shared file system: docs/scale.md).
 """
 
@@ -122,12 +123,17 @@ def _on_ray(jobs: list[tuple[str, Trial, str, dict[str, Any]]], address: str | N
         raise RayMissingError("stlctl sweep runs on Ray, which is not installed: pip install 'stlctl[ray]' "
                               "(or use --backend local)") from None
     started = False
+    address = address or os.environ.get("RAY_ADDRESS") or None  # Ray's own convention for "that cluster"
     if not ray.is_initialized():
         opts: dict[str, Any] = {"address": address, "log_to_driver": False, "logging_level": logging.WARNING}
         if address is None:  # a local Ray for this sweep: small object store (trials return small dicts)
             opts.update(num_cpus=workers or os.cpu_count() or 1, include_dashboard=False,
                         object_store_memory=100 * 2**20)
-        ray.init(**opts)
+        try:
+            ray.init(**opts)
+        except Exception as exc:  # noqa: BLE001 - a wrong address or a cluster that is down: the user's to fix
+            where = f"the Ray cluster at {address}" if address else "a local Ray"
+            raise SweepError(f"cannot start or reach {where}: {type(exc).__name__}: {exc}".splitlines()[0]) from None
         started = True
     try:
         remote = ray.remote(num_cpus=1, max_calls=1, max_retries=0)(run_trial)

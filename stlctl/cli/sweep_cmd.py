@@ -31,8 +31,9 @@ def sweep_cmd(
     out_dir: Annotated[Path | None, typer.Option("--out", "-o", help="Sweep folder: one run directory per trial "
                                                  "(default sweeps/<robot>_<specs>). Re-run the same command "
                                                  "to resume.")] = None,
-    address: Annotated[str | None, typer.Option(help="An existing Ray cluster: auto, or ray://HOST:10001 "
-                                                "(default: a local Ray, started for the sweep).")] = None,
+    address: Annotated[str | None, typer.Option(help="An existing Ray cluster: auto, HOST:6379 or "
+                                                "ray://HOST:10001 (default: $RAY_ADDRESS, else a local Ray started "
+                                                "for the sweep).")] = None,
     workers: Annotated[int | None, typer.Option(min=1, help="Trials at once on the local Ray or local processes "
                                                 "(default: one per core).")] = None,
     backend: Annotated[str, typer.Option(help="ray, or local (processes on this machine, no Ray).")] = "ray",
