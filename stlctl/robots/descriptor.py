@@ -34,6 +34,7 @@ e.g. the URDF arm's ``urdf`` and ``joints``; unknown to other systems), ``valida
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
@@ -50,6 +51,7 @@ from stlctl.robots.system import System, signal_maps, systems
 
 # The packaged descriptors (they ship in the wheel); the repo's ./robots is a link to them.
 ROBOTS_DIR = Path(__file__).resolve().parents[1] / "resources" / "robots"
+MAX_SUBSTEPS = 10_000  # physics steps per control step: beyond, a run takes hours (1e12 hung the simulator)
 
 
 @dataclass(frozen=True)
@@ -117,25 +119,57 @@ def resolve_robot_path(name_or_path: str, directory: Path | None = None) -> Path
 def load_robot(name_or_path: str | Path, directory: Path | None = None) -> RobotSpec:
     path = resolve_robot_path(str(name_or_path), directory)
     try:
-        raw = yaml.safe_load(path.read_text())
+        raw = yaml.safe_load(_read_text(path))
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
         raise DescriptorError(path, "", f"{where}not valid YAML ({getattr(exc, 'problem', exc)})") from None
     if not isinstance(raw, dict):
         raise DescriptorError(path, "", "expected a mapping at the top level")
+    bad = _non_finite(raw)
+    if bad is not None:
+        raise DescriptorError(path, bad[0], f"must be a finite number, got {bad[1]}")
     return _Validator(path, raw).robot()
+
+
+def _read_text(path: Path) -> str:
+    """The descriptor's text: UTF-8 (a BOM dropped); a directory or another encoding is a DescriptorError."""
+    if path.is_dir():
+        raise DescriptorError(path, "", "is a directory, not a descriptor file")
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise DescriptorError(path, "", f"cannot read: {exc.strerror or exc}") from None
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise DescriptorError(path, "", f"not UTF-8 text (invalid byte 0x{data[exc.start]:02x} at byte offset "
+                              f"{exc.start}); save it as UTF-8") from None
+
+
+def _non_finite(node: Any, key: str = "") -> tuple[str, float] | None:
+    """The dotted key and value of the first NaN or infinite number (YAML ``.nan`` / ``.inf``)."""
+    if isinstance(node, float) and not math.isfinite(node):
+        return key, node
+    items = node.items() if isinstance(node, dict) else enumerate(node) if isinstance(node, list) else ()
+    for k, v in items:
+        found = _non_finite(v, f"{key}[{k}]" if isinstance(k, int) else (f"{key}.{k}" if key else str(k)))
+        if found is not None:
+            return found
+    return None
 
 
 def _number(path: Path, key: str, value: Any) -> float:
     if isinstance(value, bool):
         raise DescriptorError(path, key, f"expected a number, got {value!r}")
     if isinstance(value, (int, float)):
+        if not math.isfinite(value):
+            raise DescriptorError(path, key, f"must be a finite number, got {value}")
         return float(value)
     if isinstance(value, str):
         try:  # fractions such as "1/6" keep dt exact enough for seconds -> steps
             return float(Fraction(value.replace(" ", "")))
-        except (ValueError, ZeroDivisionError):
+        except (ValueError, ZeroDivisionError, OverflowError):
             pass
     raise DescriptorError(path, key, f"expected a number, got {value!r}")
 
@@ -166,8 +200,8 @@ class _Validator:
         if dt <= 0:
             raise self.err("dt", f"must be > 0, got {dt}")
         substeps = self.raw.get("substeps", 1)
-        if not isinstance(substeps, int) or isinstance(substeps, bool) or substeps < 1:
-            raise self.err("substeps", f"must be a positive integer, got {substeps!r}")
+        if not isinstance(substeps, int) or isinstance(substeps, bool) or not 1 <= substeps <= MAX_SUBSTEPS:
+            raise self.err("substeps", f"must be an integer from 1 to {MAX_SUBSTEPS}, got {substeps!r}")
         states = self._names("state")
         cnames, low, high = self._controls()
         for key in ("scene", "params", "train"):

@@ -32,9 +32,13 @@ Semantics (classical Donzé–Maler, the sound Varnai–Dimarogonas form, stlcg'
 
 from __future__ import annotations
 
+import math
+
 import torch
 from torch import Tensor
 from torch.autograd.function import once_differentiable
+
+from stlctl.errors import UserError
 
 # Weights exp(-nu g) below exp(-50) (2e-22) are negligible next to the arg-min's weight 1 in both
 # float32 and float64, so relative gaps are clamped at 50/nu. That keeps every weight, and every
@@ -209,6 +213,17 @@ class Boolean(Classical):
 SEMANTICS = ("classical", "sound", "lse")
 
 
+class SemanticsError(UserError, ValueError):
+    """An unknown semantics, or a hyperparameter (``nu``, ``temperature``) that is not positive and finite."""
+
+
+def _positive(value: float, option: str, what: str) -> float:
+    v = float(value)
+    if not (math.isfinite(v) and v > 0):
+        raise SemanticsError(f"{option} (the {what}) must be a positive, finite number, got {value!r}")
+    return v
+
+
 def make_semantics(name: str, *, nu: float = 5.0, temperature: float = 10.0) -> Classical | Sound | LogSumExp:
     """The aggregation operators of semantics ``name`` (one of :data:`SEMANTICS`, or ``boolean``)."""
     if name == "classical":
@@ -216,11 +231,7 @@ def make_semantics(name: str, *, nu: float = 5.0, temperature: float = 10.0) -> 
     if name == "boolean":
         return Boolean()
     if name == "sound":
-        if not nu > 0:
-            raise ValueError(f"nu must be > 0 for the sound semantics, got {nu}")
-        return Sound(nu)
+        return Sound(_positive(nu, "--nu", "sharpness of the sound semantics"))
     if name == "lse":
-        if not temperature > 0:
-            raise ValueError(f"temperature must be > 0 for the lse semantics, got {temperature}")
-        return LogSumExp(temperature)
-    raise ValueError(f"unknown semantics {name!r}; choose one of {', '.join(SEMANTICS)}")
+        return LogSumExp(_positive(temperature, "--temperature", "temperature of the lse semantics"))
+    raise SemanticsError(f"unknown semantics {name!r}; choose one of {', '.join(SEMANTICS)}")
