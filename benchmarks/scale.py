@@ -1,6 +1,7 @@
 """How each cost of stlctl grows with the fleet: fire fighting with 3, 6 and 12 Create 2 robots.
 
     PYTHONPATH=. .venv/bin/python benchmarks/scale.py [--sizes 3 6 12] [--repeats 3] [--out FILE]
+    PYTHONPATH=. .venv/bin/python benchmarks/scale.py --reference 100   # the scripted reference instead
 
 Per fleet (robots/firefighting{,6,12}.yaml, specs/firefighting{,6,12}.stl, the descriptors'
 ``train:`` settings, one torch thread):
@@ -38,10 +39,11 @@ from stlctl.loop.config import TrainConfig, resolve
 from stlctl.robots.descriptor import load_robot
 from stlctl.safety import CBFFilter
 from stlctl.spec import load_spec
+from stlctl.spec.robustness import compile_formula
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
-from reference.fleet import PLANS  # noqa: E402  (the scripted reference: a test fixture)
+from reference.fleet import PLANS, run_reference  # noqa: E402  (the scripted reference: a test fixture)
 
 NOISE = np.array([0.15, 0.5])  # std of the control noise on [v, omega]: spread for the model data
 
@@ -168,6 +170,21 @@ def measure(n: int, args) -> dict[str, float]:
     return res
 
 
+def reference(n: int, starts: int) -> str:
+    """The scripted reference from ``starts`` sampled starts (seed 2024): satisfied share and robustness."""
+    robot, spec, _ = setup(n)
+    make = PLANS[robot.name][0]
+    rob = compile_formula(spec.formula)
+    system, rng = robot.make_system(), np.random.default_rng(2024)
+    try:
+        xs = [run_reference(robot, system.sample_initial_state(rng), system=system) for _ in range(starts)]
+    finally:
+        system.close()
+    rho = rob(robot.signals_of(torch.as_tensor(np.stack(xs)))).numpy()
+    return (f"| {n} | {make.__name__} | {int((rho > 0).sum())}/{starts} | {rho.min():.3f} | "
+            f"{np.median(rho):.3f} |")
+
+
 HEADER = ("| robots | controls | rows (pairs + arena) | physics steps/s (wall / CPU) | "
           "model fit s (wall min / median / CPU min) | "
           "policy iteration ms (wall / CPU) | filter default ms (median / p99 / CPU median) | solver called | "
@@ -193,9 +210,16 @@ def main() -> None:
     ap.add_argument("--epochs", type=int, default=30)
     ap.add_argument("--iters", type=int, default=12)
     ap.add_argument("--physics-steps", type=int, default=300)
+    ap.add_argument("--reference", type=int, default=0, metavar="STARTS",
+                    help="instead: run the scripted reference from STARTS starts per size (classical robustness)")
     ap.add_argument("--out", type=Path, default=None, help="also write the table to this file")
     args = ap.parse_args()
     torch.set_num_threads(1)
+    if args.reference:
+        print("| robots | reference | satisfied | min robustness | median robustness |\n|---|---|---|---|---|")
+        for n in args.sizes:
+            print(reference(n, args.reference), flush=True)
+        return
     load0 = os.getloadavg()
     lines = [HEADER]
     print(HEADER, flush=True)
