@@ -145,6 +145,9 @@ class RunDir:
         atomic_write_text(path / "config.yaml", yaml.safe_dump({**meta, **config}, sort_keys=False))
         atomic_write_text(path / "spec.stl", Path(spec_path).read_text())
         atomic_write_text(path / "robot.yaml", Path(robot_path).read_text())
+        from stlctl.robots.plugins import copy_user_modules  # a user's system code, next to robot.yaml
+
+        copy_user_modules(Path(robot_path), path)
         for sub in ("data", "cycles", "plots"):
             (path / sub).mkdir(exist_ok=True)
         run.save_state({"done": []})

@@ -92,3 +92,9 @@ def test_train_a_users_robot_from_outside_the_repo(user_dir: Path) -> None:
     for mode in ("cbf", "no_cbf"):
         assert 0.0 <= res[mode]["success_rate"] <= 1.0 and res[mode]["episodes"] == 6
     assert (user_dir / "run" / "report.md").exists()
+    # the run keeps the user's code beside its descriptor copy: evaluating it later needs nothing else
+    (user_dir / "two_link.py").unlink()
+    assert (user_dir / "run" / "two_link.py").read_text() == (EXAMPLE / "two_link.py").read_text()
+    r = sh(["eval", "run", "--episodes", "2", "--json"], user_dir)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert json.loads(r.stdout)["cbf"]["success_rate"] in (0.0, 0.5, 1.0)
