@@ -42,6 +42,7 @@ import numpy as np
 import torch
 
 from stlctl.errors import UserError
+from stlctl.resources import find_spec
 from stlctl.robots.descriptor import RobotSpec, load_robot
 from stlctl.spec import Spec, load_spec, parse_spec
 from stlctl.spec.robustness import compile_formula
@@ -62,7 +63,8 @@ if gymnasium is not None and ENV_ID not in gymnasium.registry:
 def make(spec: Spec | str | Path, robot: RobotSpec | str | Path, *, reward: str = "terminal",
          steps: int | None = None, dtype: Any = np.float32, render_mode: str | None = None,
          size: tuple[int, int] = (480, 360)) -> STLEnv:
-    """The environment of ``spec`` (a path to a ``.stl`` file, spec text, or a :class:`Spec`) on
+    """The environment of ``spec`` (a ``.stl`` path, a packaged spec's name such as
+    ``point_mass_reach``, spec text, or a :class:`Spec`) on
     ``robot`` (a name such as ``unicycle``, a descriptor path, or a loaded ``RobotSpec``).
 
     ``reward``: ``"terminal"`` or ``"dense"`` (module doc); ``steps``: controls per episode (default
@@ -84,6 +86,9 @@ def _spec(spec: Spec | str | Path, robot: RobotSpec) -> Spec:
     text = str(spec)
     if isinstance(spec, Path) or ("\n" not in text and (text.endswith(".stl") or Path(text).is_file())):
         return load_spec(text, robot)
+    found = find_spec(text) if "=" not in text and "\n" not in text else None  # a packaged spec's name
+    if found is not None:
+        return load_spec(found, robot)
     return parse_spec(text, "<spec>", robot.signal_dims(), robot.dt)
 
 

@@ -144,6 +144,8 @@ def test_spec_text_and_options() -> None:
         env.reset(options={"x0": [0.0, 0.0]})
     with pytest.raises(SpecError):
         stl_gym.make("task = F[0, 2s] (q in goal)", "point_mass")
+    by_name = stl_gym.make("point_mass_reach", "point_mass")  # a packaged spec, by name
+    assert by_name.stl_spec.horizon == 20 and by_name.stl_spec.safety is not None
 
 
 def test_rgb_array_render_and_a_system_that_cannot_draw() -> None:
