@@ -25,6 +25,7 @@ treated as inactive in the backward. Every buffer follows ``x0``'s device and dt
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 import torch
@@ -201,3 +202,35 @@ def fused_rollout(policy: LSTMPolicy, model: DynamicsModel, x0: Tensor, masks: A
     flat = [t for layer in sw.layers for t in layer] + [sw.head_w, sw.head_b, sw.mid, sw.half]
     plan = {"model": model, "T": int(horizon), "L": policy.layers, "H": policy.width, "exact": bool(exact)}
     return _Rollout.apply(plan, x0, masks, *flat)
+
+
+def product_times(M: int, T: int = 36, n: int = 14, m: int = 7, H: int = 64, L: int = 3, h: int = 128,
+                   reps: int = 5) -> tuple[list[float], list[float], float]:
+    """The matrix products of one improvement iteration alone, back to back on preallocated operands:
+    per step the policy's ``2L`` gate products and head, both model MLPs; in the backward each
+    product's input gradient, and the weight gradient of the policy's. No implementation that
+    computes these products one step at a time can be faster. Returns wall and CPU seconds per
+    repetition, and the GFLOP of one."""
+    shapes = [(n, 4 * H, True), *[(H, 4 * H, True)] * (2 * L - 1), (H, m, True),
+              (n, h, False), (h, h, False), (h, n, False), (n, h, False), (h, h, False), (h, n * m, False)]
+    ops = [(torch.randn(M, k), torch.randn(k, N), torch.randn(M, N), w) for k, N, w in shapes]
+    flop = 2.0 * M * T * sum(k * N * (3 if w else 2) for k, N, w in shapes) / 1e9
+
+    def run() -> None:
+        for _ in range(T):
+            for A, B, _, _ in ops:
+                A.mm(B)
+        for _ in range(T):
+            for A, B, G, w in ops:
+                G.mm(B.t())
+                if w:
+                    A.t().mm(G)
+
+    run()
+    wall, cpu = [], []
+    for _ in range(reps):
+        t0, c0 = time.perf_counter(), time.process_time()
+        run()
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return wall, cpu, flop

@@ -1,9 +1,9 @@
 """Learning-loop benchmarks: policy step latency, one Alg. 2 iteration, model training time.
 
-    PYTHONPATH=. .venv/bin/python benchmarks/learning.py [--out docs/benchmarks/learning.md] [--quick]
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/learning.py [--out docs/benchmarks/learning.md] [--quick]
 
-One torch thread throughout (the machines are 2-core and shared). Goals (issue 4): a policy step
-<= 0.1 ms, one improvement iteration (M = 200, Baxter, T = 36) <= 100 ms on 2 cores. The table
+One torch thread throughout (the machines are 2-core and shared). Goals: a policy step <= 0.1 ms
+(issue 4), one improvement iteration (M = 200, Baxter, T = 36) <= 60 ms on one thread (issue 14). The table
 goes to stdout and, with the machine and its load, to ``--out``.
 """
 
@@ -32,6 +32,11 @@ from stlctl.learn import (
     uniform_sampler,
 )
 from stlctl.learn.improve import rollout
+
+try:  # run as a script (benchmarks/ on sys.path) or with PYTHONPATH=.
+    from fused_rollout import fused_rollout, product_times
+except ImportError:
+    from benchmarks.fused_rollout import fused_rollout, product_times
 from stlctl.robots.descriptor import load_robot
 from stlctl.spec import parse_spec
 from stlctl.spec.robustness import compile_formula
@@ -51,19 +56,35 @@ whole step of `improve_policy` (x0 and mask sampling, closed-loop rollout throug
 model, Baxter forward kinematics, sound robustness of the paper's pick-and-place formula
 phi_1, backward, clipping, Adam), timed between progress callbacks;
 the indented rows split a rollout + backward into parts, for `LSTMPolicy.step` (the written-out
-cell) and for `nn.LSTM` on a length-1 sequence (oneDNN on CPU). *Model fit* = `train_model` with
+cell, what stlctl runs), for `nn.LSTM` on a length-1 sequence (oneDNN on CPU) and for
+`benchmarks/fused_rollout.py` (the rollout as one autograd node with a hand-written backward, fused
+LSTM products, weight gradients as one product over all steps; same numbers to float rounding,
+`tests/test_improve_fast.py`), the three interleaved in one process. *Model fit* = `train_model` with
 the default config (early stopping) on 1008 PyBullet Baxter transitions under uniform random
-torques, at the authors' batch 32 and at the default 128. CPU median = this process's CPU time,
-steadier than wall time while other jobs share the cores."""
+torques, at the authors' batch 32 and at the default 128. CPU median/min = this process's CPU time,
+steadier than wall time while other jobs share the cores (min: the least disturbed sample).
 
-Row = tuple[str, float, float, float]  # name, wall median ms, wall p99 ms, CPU-time median ms
+Issue 14 asked for <= 60 ms per iteration. The *matrix products alone* row runs the same float32
+products as one iteration (~5.2 GFLOP), back to back on operands that stay in cache: about 40 ms,
+so about 100 ms go to the ~2000 elementwise ops per rollout and their memory traffic (the
+activations kept for the backward are tens of MB, far beyond the 2 MB L2), and to per-op
+overhead. Fewer ops did not help: the hand-written rollout (one node, about half the ops, one
+product per LSTM layer instead of two, weight gradients as one product over all steps) is 0.9-1.0x
+autograd's at M = 200 and ~1.25x faster only at M = 20, where per-op overhead dominates. Also
+measured (once, same machine): `torch.compile` of the LSTM cell's backward compiles for 45 s and
+saves 46 of 92 us per call (~5 ms per iteration); flushing denormals changes nothing, and there
+are no page faults after the first iteration. No faster path went into stlctl: `improve_policy`
+is unchanged, bit for bit (`tests/test_regression_fixture.py`)."""
+
+Row = tuple[str, float, float, float, float]  # name, wall median ms, wall p99 ms, CPU-time median and min ms
 
 
 def summary(name: str, wall_s: list[float], cpu_s: list[float]) -> Row:
     """Wall-clock median and p99, and the median CPU time of this process (which a neighbour's
     load inflates far less than wall time: on a shared 2-core box it is the steadier figure)."""
     w = np.asarray(wall_s) * 1000.0
-    return name, float(np.median(w)), float(np.percentile(w, 99)), float(np.median(cpu_s) * 1000.0)
+    return (name, float(np.median(w)), float(np.percentile(w, 99)), float(np.median(cpu_s) * 1000.0),
+            float(np.min(cpu_s) * 1000.0))
 
 
 def time_calls(name: str, fn: Callable[[], object], n: int, warmup: int) -> Row:
@@ -180,13 +201,19 @@ def bench_improve(M: int, iters: int, layers: int = 3, detail: bool = True) -> l
         marks.append((time.perf_counter(), time.process_time()))
         return [(b[0] - a[0], b[1] - a[1]) for a, b in zip(marks[:-1], marks[1:], strict=True)]
 
-    for name, roll in (("", lambda: rollout(policy, model, x0, masks, spec.horizon)),
-                       (" [nn.LSTM step, oneDNN]", onednn_rollout)):
-        samples = [parts(roll) for _ in range(max(3, iters // 2))]
+    variants = (("", lambda: rollout(policy, model, x0, masks, spec.horizon)),
+                (" [nn.LSTM step, oneDNN]", onednn_rollout),
+                (" [hand-written BPTT, fused_rollout.py]",
+                 lambda: fused_rollout(policy, model, x0, masks, spec.horizon)))
+    samples: dict[str, list[list[tuple[float, float]]]] = {name: [] for name, _ in variants}
+    for _ in range(max(3, iters // 2)):  # interleaved: a change of the machine's load hits every variant alike
+        for name, roll in variants:
+            samples[name].append(parts(roll))
+    for name, _ in variants:
+        got = samples[name]
         for i, part in enumerate(("rollout forward", "signals + sound robustness", "backward")):
-            rows.append(summary(f"  {part}{name}", [s[i][0] for s in samples], [s[i][1] for s in samples]))
-        rows.append(summary(f"  total{name}", [sum(p[0] for p in s) for s in samples],
-                            [sum(p[1] for p in s) for s in samples]))
+            rows.append(summary(f"  {part}{name}", [s[i][0] for s in got], [s[i][1] for s in got]))
+        rows.append(summary(f"  total{name}", [sum(p[0] for p in s) for s in got], [sum(p[1] for p in s) for s in got]))
     return rows
 
 
@@ -238,20 +265,24 @@ def main() -> None:
     torch.set_num_threads(1)
     calls, iters, n_model = (300, 4, 500) if args.quick else (3000, 20, 1008)
     load0 = os.getloadavg()[0]
-    lines = ["| what | median ms | p99 ms | CPU median ms | note |", "|---|---:|---:|---:|---|"]
+    lines = ["| what | median ms | p99 ms | CPU median ms | CPU min ms | note |", "|---|---:|---:|---:|---:|---|"]
     for label, (n, m) in (("baxter", (14, 7)), ("firefighting", (12, 6))):
-        for name, med, p99, cpu in bench_policy_step(n, m, calls):
+        for name, med, p99, cpu, _ in bench_policy_step(n, m, calls):
             goal = f"goal <= 0.1 ms: {'met' if med <= 0.1 else 'missed'}" if name.startswith("FastPolicy") else ""
             lines.append(f"| policy step, {label} n={n} m={m}, LSTM 3x64: {name} | {med:.4f} | {p99:.4f} | "
-                         f"{cpu:.4f} | {goal} |")
-    improve_rows = [*bench_improve(200, iters), *bench_improve(200, iters, layers=2, detail=False),
+                         f"{cpu:.4f} | | {goal} |")
+    wall, cpu, flop = product_times(200)
+    products = summary(f"  matrix products alone, M=200, T=36 ({flop:.2f} GFLOP)", wall, cpu)
+    improve_rows = [*bench_improve(200, iters), products, *bench_improve(200, iters, layers=2, detail=False),
                     *bench_improve(100, iters, detail=False)]
-    for name, med, p99, cpu in improve_rows:
-        note = (f"goal <= 100 ms: {'met' if med <= 100 else 'missed'}; model 2x128, p=0.05; {iters} steps"
+    for name, med, p99, cpu, cpu_min in improve_rows:
+        note = (f"goal <= 60 ms (issue 14): {'met' if cpu_min <= 60 else 'missed'}; model 2x128, p=0.05; {iters} steps"
                 if name.startswith("improvement") else "")
-        lines.append(f"| {name} | {med:.1f} | {p99:.1f} | {cpu:.1f} | {note} |")
+        if "matrix products" in name:
+            note = f"{flop / (cpu_min / 1000):.0f} GFLOP/s"
+        lines.append(f"| {name} | {med:.1f} | {p99:.1f} | {cpu:.1f} | {cpu_min:.1f} | {note} |")
     for name, per_1000, per_epoch, note in bench_model_training(n_model):
-        lines.append(f"| {name}: whole fit per 1000 transitions | {per_1000 * 1000:.0f} | | | {note}; "
+        lines.append(f"| {name}: whole fit per 1000 transitions | {per_1000 * 1000:.0f} | | | | {note}; "
                      f"{per_epoch:.1f} ms per epoch per 1000 |")
     load1 = os.getloadavg()[0]
     head = (f"Machine: {machine()}. Load average (1 min) {load0:.2f} before, {load1:.2f} after: the cores "
@@ -260,7 +291,7 @@ def main() -> None:
     print(text)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        cmd = "PYTHONPATH=. .venv/bin/python benchmarks/learning.py"
+        cmd = "OMP_NUM_THREADS=1 .venv/bin/python benchmarks/learning.py"
         args.out.write_text(f"# Learning benchmarks\n\nWritten by `{cmd}` on {time.strftime('%Y-%m-%d %H:%M')}."
                             f"\n\n{text}\n\n{LEGEND}\n")
 

@@ -187,7 +187,9 @@ def run_sweep(out: Path, trials: list[Trial], robot: str, base: dict[str, Any] |
 
     def done(trial: Trial, res: Result) -> None:
         results[trial.name] = res
-        doc["trials"][trial.name].update({k: v for k, v in res.items() if k != "skipped"})
+        entry = doc["trials"][trial.name]
+        entry.pop("error", None)  # a retried trial that now succeeds keeps no stale reason
+        entry.update({k: v for k, v in res.items() if k != "skipped"})
         save_manifest(out, doc)
         if on_result is not None:
             on_result(trial, res)

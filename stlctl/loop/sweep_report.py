@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from stlctl.atomic import atomic_write_text
+from stlctl.errors import UserError
 from stlctl.loop.evaluate import CycleEval
 from stlctl.loop.report import cycle_rows, spread_markdown
 from stlctl.loop.sweep import MANIFEST, SweepError, read_manifest
@@ -35,9 +36,13 @@ def _groups(out: Path, doc: dict[str, Any]) -> tuple[dict[tuple[str, str], list[
     for name, t in sorted(doc["trials"].items()):
         point = ",".join(f"{k}={v}" for k, v in (t.get("grid") or {}).items()) or "-"
         run_dir = out / name
-        rows = cycle_rows(RunDir.open(run_dir)) if (run_dir / "state.json").is_file() else []
+        error = t.get("error")
+        try:
+            rows = cycle_rows(RunDir.open(run_dir)) if (run_dir / "state.json").is_file() else []
+        except UserError as exc:  # one damaged run directory does not hide the others
+            rows, error = [], str(exc)
         if t.get("status") == "failed" or not rows:
-            why = f": {t['error']}" if t.get("error") else ""
+            why = f": {error}" if error else ""
             missing.append(f"  {name}: {t.get('status', 'pending')}{', no evaluated cycle' if not rows else ''}{why}")
         if rows:
             groups.setdefault((Path(t["spec"]).stem, point), []).append((int(t["seed"]), rows))
