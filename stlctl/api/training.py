@@ -117,6 +117,8 @@ def evaluate_run(ctx: RunContext, cycle: int | None = None, episodes: int | None
 
     if workers is not None:
         ctx = dataclasses.replace(ctx, cfg=dataclasses.replace(ctx.cfg, eval_workers=workers))
+    if episodes is not None and episodes < 1:
+        raise SettingsError(f"--episodes must be at least 1, got {episodes}")
     k = ctx.trained_cycle(cycle)
     episodes = episodes or ctx.cfg.eval_episodes
     todo = pending(ctx)

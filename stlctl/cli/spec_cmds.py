@@ -143,6 +143,10 @@ def _monitor_table(spec: Path, semantics: str, results: list[Any]) -> None:
         table.add_row(str(r.path), str(r.samples), f"{r.robustness:+.6g}", mark)
     out.print(table)
     out.print(f"{sum(r.satisfied for r in results)} of {len(results)} traces satisfy the spec")
+    on_edge = [r for r in results if getattr(r, "boundary", False)]
+    if on_edge:  # the sign cannot tell there; the Boolean semantics decided (spec.verdict)
+        out.print(f"robustness 0 (on the boundary) for {len(on_edge)} trace(s): satisfied is decided by the Boolean "
+                  "semantics (>=, <= and 'in' hold at equality; >, < and 'not in' do not)", soft_wrap=True)
 
 
 @robots_app.callback(invoke_without_command=True)

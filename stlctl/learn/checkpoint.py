@@ -85,8 +85,18 @@ def load(path: str | Path, kind: str | None = None) -> nn.Module:
     try:
         ckpt = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # a truncated or foreign file: say so instead of a pickle traceback
-        raise CheckpointError(f"cannot read checkpoint {path}: {exc}") from None
+        raise CheckpointError(f"cannot read checkpoint {path}: {_why(exc)}") from None
     return from_checkpoint(ckpt, kind)
+
+
+def _why(exc: Exception) -> str:
+    """torch's reason, without its advice to retry with ``weights_only=False`` (that would run the
+    file's code: never for a checkpoint that stlctl did not write)."""
+    text = str(exc)
+    if "weights_only" in text:
+        return ("it holds objects other than tensors and plain data; stlctl loads only those (never code "
+                "from a file), so it was not written by stlctl, or it was altered")
+    return text.splitlines()[0] if text else type(exc).__name__
 
 
 def load_model(path: str | Path) -> DynamicsModel:

@@ -20,7 +20,9 @@ class ModelConfig:
         "n_samples": "it had no effect; the filter's dropout samples are cbf.n_z",
         "seed": "it had no effect; the loop seeds model training from the run's seed"}
 
-    hidden: tuple[int, ...] = setting((128, 128), "hidden layer widths of each MLP (F and G); paper: 2 x 128")
+    hidden: tuple[int, ...] = setting((128, 128), "hidden layer widths of each MLP (F and G); paper: 2 x 128",
+                                      lambda v: None if v and all(int(w) >= 1 for w in v) else
+                                      f"expected one or more widths >= 1, got {v!r}")
     dropout: float = setting(0.05, "dropout probability p_d of the hidden layers; paper: 0.05",
                             between(0.0, 1.0, open_hi=True))
     lr: float = setting(1e-3, "Adam learning rate; authors' code: 1e-3", positive)

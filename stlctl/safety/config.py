@@ -19,6 +19,24 @@ def _all_positive(ws: tuple[float, ...] | None) -> str | None:
     return None if ws is None or all(w > 0 for w in ws) else f"every weight must be > 0, got {ws}"
 
 
+def clarabel_options(pairs: Any) -> str | None:
+    """Each ``(name, value)`` must be a Clarabel setting of the right type (tried on a fresh settings
+    object), so a bad one is refused at ``--set`` time rather than at the first QP, after a cycle of work."""
+    import clarabel
+
+    items = pairs.items() if isinstance(pairs, dict) else pairs
+    for item in items:
+        if not (isinstance(item, (tuple, list)) and len(item) == 2 and isinstance(item[0], str)):
+            return f"expected (name, value) pairs, got {item!r}"
+        try:
+            setattr(clarabel.DefaultSettings(), item[0], item[1])
+        except AttributeError:
+            return f"{item[0]!r} is not a Clarabel setting"
+        except (TypeError, ValueError, OverflowError) as exc:
+            return f"{item[0]} = {item[1]!r}: {exc}"
+    return None
+
+
 @dataclass(frozen=True)
 class CBFConfig:
     """``min (u - u_nom)' W (u - u_nom) + slack_penalty * sum(e)`` s.t.
@@ -64,7 +82,8 @@ class CBFConfig:
     max_iter: int = setting(100, "Clarabel iteration cap (both backends); a tiny QP needs about 10-15",
                            at_least(1))
     solver_options: tuple[tuple[str, Any], ...] = setting((), "extra Clarabel settings as (name, value) "
-                                                         "pairs for both backends, e.g. (('verbose', True),)")
+                                                         "pairs for both backends, e.g. (('verbose', True),)",
+                                                         clarabel_options)
 
     def __post_init__(self) -> None:
         # Lists arrive from YAML and Python callers; keep the dataclass hashable and immutable.
