@@ -27,6 +27,7 @@ LAYER_OF = {
     "stlctl": "base",            # the package root: __version__, and a lazy facade over the API
     "stlctl.errors": "base",
     "stlctl.atomic": "base",
+    "stlctl.runlock": "base",
     "stlctl.settings": "base",
     "stlctl.resources": "base",
     "stlctl.spec": "spec",
