@@ -1099,6 +1099,37 @@
   run:
     path: cycles/001/policy.pt
     content: not a checkpoint
+- id: run-eval-policy_pickle
+  argv:
+  - eval
+  - RUN
+  expect:
+  - policy.pt
+  - not written by stlctl
+  exit:
+  - 1
+  absent:
+  - weights_only
+  run:
+    path: cycles/001/policy.pt
+    content: PICKLE
+- id: run-resume-model_pickle
+  argv:
+  - train
+  - --resume
+  - RUN
+  - --cycles
+  - '2'
+  expect:
+  - model.pt
+  - not written by stlctl
+  exit:
+  - 1
+  absent:
+  - weights_only
+  run:
+    path: cycles/001/model.pt
+    content: PICKLE
 - id: run-not-a-run
   argv:
   - train

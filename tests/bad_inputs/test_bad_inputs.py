@@ -6,7 +6,8 @@ command-line usage error), print no traceback, and take under 10 s.
   ``stlctl check``) and ``# expect: LOC | NEEDLE`` (the message contains ``specs/NAME.stl`` + LOC,
   e.g. ``:3:17``, and NEEDLE).
 * ``cases.yaml``: everything else (CSV traces, descriptors, run directories, option values), as
-  ``{id, argv, expect: [substrings], exit: [codes], run: MUTATION, subprocess: bool}``.
+  ``{id, argv, expect: [substrings], absent: [substrings], exit: [codes], run: MUTATION, subprocess: bool}``
+  (``make_corpus.py`` writes them and the data files).
 
 Most cases run the CLI in-process (typer's CliRunner: about 50 ms each); those marked
 ``subprocess: true`` run the installed ``stlctl`` script, as a user would.
@@ -141,6 +142,12 @@ def mutate(run: Path, path: str | None, content: str | None, outside: Path) -> N
     elif content == "TRUNCATE":
         data = target.read_bytes()
         target.write_bytes(data[: len(data) // 2])
+    elif content == "PICKLE":  # a checkpoint holding a non-tensor object (loading it would need weights_only=False)
+        import datetime
+
+        import torch
+
+        torch.save({"kind": "LSTMPolicy", "when": datetime.datetime(2020, 1, 1)}, target)
     elif content == "SYMLINK":
         if target.is_dir():
             shutil.rmtree(target)
@@ -172,5 +179,7 @@ def test_bad_case(corpus: Path, case: dict, request: pytest.FixtureRequest) -> N
     if run is not None:
         release(run)
     check_result(code, out, needles, case["exit"], took)
+    for absent in case.get("absent", []):
+        assert absent not in out, f"{absent!r} in:\n{out}"
     if (corpus / "outside").exists():
         assert not [p for p in (corpus / "outside").rglob("*") if p.is_file()], "wrote outside the run directory"
