@@ -37,6 +37,7 @@ from stlctl.learn import DynamicsModel, ImproveConfig, LSTMPolicy, Transitions, 
 from stlctl.learn.improve import pool_sampler
 from stlctl.loop.config import TrainConfig, resolve
 from stlctl.robots.descriptor import load_robot
+import stlctl.safety.cbf as cbf_module
 from stlctl.safety import CBFFilter
 from stlctl.spec import load_spec
 from stlctl.spec.robustness import compile_formula
@@ -212,9 +213,13 @@ def main() -> None:
     ap.add_argument("--physics-steps", type=int, default=300)
     ap.add_argument("--reference", type=int, default=0, metavar="STARTS",
                     help="instead: run the scripted reference from STARTS starts per size (classical robustness)")
+    ap.add_argument("--prune-min-rows", type=int, default=None, metavar="R",
+                    help="override stlctl.safety.cbf.PRUNE_MIN_ROWS (a huge value: every row in the program, as before)")
     ap.add_argument("--out", type=Path, default=None, help="also write the table to this file")
     args = ap.parse_args()
     torch.set_num_threads(1)
+    if args.prune_min_rows is not None:
+        cbf_module.PRUNE_MIN_ROWS = args.prune_min_rows
     if args.reference:
         print("| robots | reference | satisfied | min robustness | median robustness |\n|---|---|---|---|---|")
         for n in args.sizes:
