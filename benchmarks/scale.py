@@ -33,11 +33,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
+import stlctl.safety.cbf as cbf_module
 from stlctl.learn import DynamicsModel, ImproveConfig, LSTMPolicy, Transitions, improve_policy, train_model
 from stlctl.learn.improve import pool_sampler
 from stlctl.loop.config import TrainConfig, resolve
 from stlctl.robots.descriptor import load_robot
-import stlctl.safety.cbf as cbf_module
 from stlctl.safety import CBFFilter
 from stlctl.spec import load_spec
 from stlctl.spec.robustness import compile_formula
@@ -214,7 +214,7 @@ def main() -> None:
     ap.add_argument("--reference", type=int, default=0, metavar="STARTS",
                     help="instead: run the scripted reference from STARTS starts per size (classical robustness)")
     ap.add_argument("--prune-min-rows", type=int, default=None, metavar="R",
-                    help="override stlctl.safety.cbf.PRUNE_MIN_ROWS (a huge value: every row in the program, as before)")
+                    help="override stlctl.safety.cbf.PRUNE_MIN_ROWS (huge: every row in the program, as before)")
     ap.add_argument("--out", type=Path, default=None, help="also write the table to this file")
     args = ap.parse_args()
     torch.set_num_threads(1)
