@@ -50,8 +50,8 @@ class Spec:
     (``formula``, ``task``, ``safety``, ``barriers``, ...).
     """
 
-    def __init__(self, core: Any, robot: Any = None) -> None:
-        self.core, self.robot = core, robot
+    def __init__(self, core: Any, robot: Any = None, dims: dict[str, int] | None = None) -> None:
+        self.core, self.robot, self._dims = core, robot, dict(dims or {})
         self._compiled: dict[tuple, Any] = {}
 
     # ------------------------------------------------------------ what the spec is
@@ -62,11 +62,8 @@ class Spec:
 
     @property
     def signals(self) -> dict[str, int]:
-        """The signals the formula reads, name -> dimension."""
-        from stlctl.spec.robustness import _signal_dims
-
-        dims = _signal_dims(self.core.formula)
-        return {n: dims.get(n, 1) for n in sorted(self.core.signals)}
+        """The signals the formula reads, name -> dimension (a free name without a declared one: 1)."""
+        return {n: self._dims.get(n, 1) for n in sorted(self.core.signals)}
 
     @property
     def dt(self) -> float | None:
@@ -236,7 +233,7 @@ def load_spec(path_or_text: str | Path, robot: Any = None, dt: float | None = No
             text, name = path.read_text(), str(path)
         except OSError as exc:
             raise SpecError(f"cannot read {path}: {exc}") from None
-    return Spec(parse_spec(text, name, signals, dt, for_filter=False), rob)
+    return Spec(parse_spec(text, name, signals, dt, for_filter=False), rob, signals)
 
 
 def _robot(robot: Any) -> Any:
