@@ -140,7 +140,8 @@ def eval_cmd(
                                                      "run's eval_workers). The numbers do not depend on it.")] = None,
     out_dir: Annotated[Path | None, typer.Option("--out", help="Keep every episode here: episodes.json (initial "
                                                  "state, robustness, satisfied, unsafe, e-stop, filter corrections) "
-                                                 "and one CSV per episode that stlctl monitor reads.")] = None,
+                                                 "and one CSV per episode that stlctl monitor reads; not "
+                                                 "recorded as the run's step).")] = None,
 ) -> None:
     """Success / unsafe / mean robustness on the system, with and without the CBF filter. When this is
     the run's next step (the cycle's evaluation with the run's number of episodes), it is recorded as it."""

@@ -16,13 +16,13 @@ from __future__ import annotations
 
 import ast
 import inspect
-import json
 import shutil
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from stlctl.atomic import strict_json
 from stlctl.errors import UserError
 
 FORMAT = 1
@@ -212,7 +212,7 @@ def export_controller(ctrl: Any, out: str | Path, provenance: dict[str, Any] | N
         z.update(zf)
     out.mkdir(parents=True, exist_ok=True)
     np.savez(out / "controller.npz", **z)
-    (out / "controller.json").write_text(json.dumps(meta, indent=2, default=_plain) + "\n")
+    (out / "controller.json").write_text(strict_json(meta, indent=2) + "\n")
     (out / RUNTIME).write_text(runtime_source())
     from stlctl.safety import polish, qp
 
@@ -222,10 +222,3 @@ def export_controller(ctrl: Any, out: str | Path, provenance: dict[str, Any] | N
     (out / "README.md").write_text((ast.get_docstring(ast.parse(TEMPLATE.read_text())) or "") + "\n")
     return out
 
-
-def _plain(x: Any) -> Any:
-    if isinstance(x, np.generic):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    raise TypeError(f"not JSON: {type(x).__name__}")
