@@ -488,6 +488,26 @@
   - fuzzy
   exit:
   - 2
+- id: check-1MB-spec
+  argv:
+  - check
+  - BIG_SPEC_1MB
+  expect:
+  - big_1MB.stl
+  - characters long
+  exit:
+  - 1
+  make: big_spec
+- id: check-10MB-spec
+  argv:
+  - check
+  - BIG_SPEC_10MB
+  expect:
+  - big_10MB.stl
+  - larger than
+  exit:
+  - 1
+  make: big_spec
 - id: check-no-such-robot
   argv:
   - check
@@ -605,6 +625,18 @@
   expect:
   - robots/substeps_huge.yaml
   - substeps
+  exit:
+  - 1
+- id: robot-substeps_int_huge
+  argv:
+  - check
+  - traces_ok/p.stl
+  - --robot
+  - robots/substeps_int_huge.yaml
+  expect:
+  - robots/substeps_int_huge.yaml
+  - substeps
+  - '10000'
   exit:
   - 1
 - id: robot-substeps_zero

@@ -83,6 +83,7 @@ cases = {
  "index_1e400": ("task = p[1e400] >= 0", ":2:10", "too large", R),
  "threshold_1e400": ("task = x >= 1e400", ":2:13", "too large", ""),
  "inf_minus_inf": ("task = x >= 1e308 * 10 - 1e308 * 10", ":2:13", "overflows", ""),
+ "literal_inf_minus_inf": ("task = x >= 1e400 - 1e400", ":2:13", "too large", ""),
  "compare_nan": ("task = x >= nan", ":2:13", "must be finite", ""),
  "compare_nan_robot": ("safety = G[0, 30] (p.x >= nan)", ":2:", "", R),
  "compare_inf": ("task = x <= inf", ":2:13", "must be finite", ""),
@@ -201,6 +202,8 @@ for opt, val, needle in [("--nu", "0", "nu"), ("--nu", "-5", "nu"), ("--nu", "na
 case("check--dt=0", ["check", "traces_ok/g.stl", "--dt", "0"], ["traces_ok/g.stl", "dt"])
 case("check--dt=nan", ["check", "traces_ok/g.stl", "--dt", "nan"], ["traces_ok/g.stl", "dt"])
 case("monitor-bad-semantics", ["monitor", "traces_ok/g.stl", "traces_ok/ok.csv", "--semantics", "fuzzy"], ["fuzzy"], exit=(2,))
+case("check-1MB-spec", ["check", "BIG_SPEC_1MB"], ["big_1MB.stl", "characters long"], make="big_spec")
+case("check-10MB-spec", ["check", "BIG_SPEC_10MB"], ["big_10MB.stl", "larger than"], make="big_spec")
 case("check-no-such-robot", ["check", "traces_ok/g.stl", "--robot", "no_such_robot"], ["no_such_robot"])
 case("check-missing-spec", ["check", "nope.stl"], ["nope.stl", "no such spec file"], subprocess=True)
 
@@ -218,6 +221,7 @@ robot("dt_missing", base.replace('dt: "1/3"\n', ""), "dt")
 robot("run_steps_text", base.replace("run_steps: 30", 'run_steps: "x"'), "run_steps")
 robot("run_steps_negative", base.replace("run_steps: 30", "run_steps: -3"), "run_steps")
 robot("substeps_huge", base.replace("substeps: 40 ", "substeps: 1e12 "), "substeps")
+robot("substeps_int_huge", base.replace("substeps: 40 ", "substeps: 1000000000000 "), "substeps", "10000")
 robot("substeps_zero", base.replace("substeps: 40 ", "substeps: 0 "), "substeps")
 robot("substeps_text", base.replace("substeps: 40 ", "substeps: many "), "substeps")
 robot("control_nan", base.replace("v:     {low: 0.0, high: 0.75}", "v:     {low: .nan, high: 0.75}"), "v")

@@ -172,6 +172,11 @@ def test_bad_case(corpus: Path, case: dict, request: pytest.FixtureRequest) -> N
         mutate(run, case["run"]["path"], case["run"]["content"], corpus / "outside")
     if case.get("make") == "long_csv":
         argv = [str(request.getfixturevalue("long_csv")) if a == "LONG_CSV" else a for a in argv]
+    if case.get("make") == "big_spec":  # 1 MB and 10 MB of formula: refused at once, not parsed for minutes
+        for mb in (1, 10):
+            big = corpus / f"big_{mb}MB.stl"
+            big.write_text("task = " + " and ".join(["x >= 0"] * (mb * 1_000_000 // 11)) + "\n")
+            argv = [big.name if a == f"BIG_SPEC_{mb}MB" else a for a in argv]
     argv = [a.replace("RUNS/", str(corpus / "new_runs") + "/") for a in argv]
     t = time.perf_counter()
     code, out = invoke(argv, bool(case.get("subprocess")))
