@@ -186,7 +186,12 @@ def report_cmd(
         from stlctl.api.sweep import is_sweep, sweep_report
         from stlctl.api.training import report_text
 
-        if len(runs) == 1 and is_sweep(runs[0]) and not as_json:  # a sweep folder: per grid point, over seeds
+        if len(runs) == 1 and is_sweep(runs[0]):  # a sweep folder: per grid point, over seeds
+            if as_json or episodes_dir is not None:
+                from stlctl.api.sweep import SweepError
+
+                raise SweepError(f"{runs[0]} is a sweep folder: `stlctl report {runs[0]}` prints its tables and "
+                                 "writes sweep_report.csv (--json and --episodes read run directories)")
             text, csv_path = sweep_report(runs[0])
             out.print(text, markup=False, soft_wrap=True)
             out.print(f"\nCSV: {csv_path}", markup=False)

@@ -78,7 +78,7 @@ def sweep_report(out: Path) -> tuple[str, Path]:
         raise SweepError(f"{out} is not a sweep directory (no {MANIFEST})")
     groups, missing = _groups(out, doc)
     n = len(doc["trials"])
-    parts = [f"sweep {out}: {n} trials on {Path(str(doc.get('robot'))).stem}; "
+    parts = [f"sweep {out}: {n} trials on {Path(str(doc.get('robot') or '?')).stem}; "
              "per cycle mean (min-max) across seeds"]
     for (spec, point), runs in sorted(groups.items()):
         seeds = " ".join(str(s) for s, _ in runs)
