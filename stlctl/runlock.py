@@ -77,6 +77,14 @@ def release(run: Path) -> None:
         os.close(fd)  # closing the descriptor drops the flock
 
 
+def release_all() -> None:
+    """Give back every lock this process holds (the CLI does at the end of each command, so an
+    in-process command behaves like a process of its own)."""
+    for fd in _HELD.values():
+        os.close(fd)
+    _HELD.clear()
+
+
 _UNSAFE = re.compile(r"(?:[^A-Za-z0-9._+-]|\.{2,})+")
 
 

@@ -97,6 +97,8 @@ def boundary(resume: Path | None = None) -> Iterator[None]:
     """Run a command's body: user errors as one message, anything else as a reported bug.
 
     ``resume``: the run directory an interrupted command can be continued on."""
+    from stlctl.runlock import release_all
+
     try:
         yield
     except (typer.Exit, typer.Abort, typer.TyperException):  # the command line's own exits and usage errors
@@ -118,6 +120,8 @@ def boundary(resume: Path | None = None) -> Iterator[None]:
         raise typer.Exit(130) from None
     except Exception:
         _bug()
+    finally:
+        release_all()  # run-directory locks end with the command, also when it runs in-process
 
 
 def _bug() -> NoReturn:
