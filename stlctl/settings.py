@@ -19,7 +19,9 @@ Keys that once existed and had no effect are listed in a config class's ``REMOVE
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import math
 import types
 import typing
 from collections.abc import Callable
@@ -126,7 +128,13 @@ def coerce(hint: Any, value: Any, key: str) -> Any:
         return value
     if hint is int and isinstance(value, int) and not isinstance(value, bool):
         return value
+    if hint is float and isinstance(value, str):
+        # YAML 1.1 reads 1e-3 (no dot) as text; a user writing --set improve.lr=1e-3 means a number.
+        with contextlib.suppress(ValueError):
+            value = float(value)
     if hint is float and isinstance(value, (int, float)) and not isinstance(value, bool):
+        if not math.isfinite(value):
+            raise SettingsError(f"{key}: expected a finite number, got {value!r}")
         return float(value)
     if hint is str and isinstance(value, str):
         return value

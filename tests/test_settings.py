@@ -31,6 +31,15 @@ def test_overrides_are_coerced_to_the_field_types() -> None:
     assert from_dict(to_dict(cfg)) == cfg  # config.yaml round trip
 
 
+def test_exponent_without_a_dot_is_a_number() -> None:
+    # YAML 1.1 reads "1e-3" as text; --set improve.lr=1e-3 must still mean 0.001.
+    assert resolve(parse_sets(["improve.lr=1e-3"])).improve.lr == pytest.approx(1e-3)
+    with pytest.raises(SettingsError, match="improve.lr: expected a finite number"):
+        resolve(parse_sets(["improve.lr=.nan"]))
+    with pytest.raises(SettingsError, match="improve.lr: expected float"):
+        resolve(parse_sets(["improve.lr=fast"]))
+
+
 @pytest.mark.parametrize("overrides,needle", [
     ({"cycles": 0}, "train.cycles: must be >= 1"),
     ({"cycles": 2.5}, "train.cycles: expected int"),
