@@ -173,7 +173,7 @@ def subnodes(n: object) -> tuple[object, ...]:
     return ()
 
 
-def _heights_and_sizes(root: object) -> dict[int, tuple[int, int]]:
+def tree_stats(root: object) -> dict[int, tuple[int, int]]:
     """``id(node) -> (height, expanded size)`` for every node under ``root``, iteratively.
 
     Memoised by identity: ``let`` substitution shares subtrees, so a spec can denote a tree far
@@ -195,12 +195,14 @@ def _heights_and_sizes(root: object) -> dict[int, tuple[int, int]]:
     return memo
 
 
-def too_deep(root: Formula | Expr, limit: int = MAX_NESTING) -> Formula | Expr | None:
+def too_deep(root: Formula | Expr, limit: int = MAX_NESTING,
+             memo: dict[int, tuple[int, int]] | None = None) -> Formula | Expr | None:
     """The node at nesting level ``limit + 1`` on the deepest path below ``root``, or None.
 
     Iterative, so it works on trees of any depth, unlike the recursive walks elsewhere.
+    ``memo``: the result of :func:`tree_stats` for ``root``, if already computed.
     """
-    memo = _heights_and_sizes(root)
+    memo = memo if memo is not None else tree_stats(root)
     if memo[id(root)][0] <= limit + 1:
         return None
     node: object = root
@@ -209,6 +211,6 @@ def too_deep(root: Formula | Expr, limit: int = MAX_NESTING) -> Formula | Expr |
     return node  # type: ignore[return-value]
 
 
-def expanded_size(root: Formula | Expr) -> int:
+def expanded_size(root: Formula | Expr, memo: dict[int, tuple[int, int]] | None = None) -> int:
     """Number of nodes of the tree with every shared (``let``) subtree counted at each use."""
-    return _heights_and_sizes(root)[id(root)][1]
+    return (memo if memo is not None else tree_stats(root))[id(root)][1]

@@ -35,6 +35,7 @@ from stlctl.spec.ast import (
     make_and,
     make_or,
     too_deep,
+    tree_stats,
 )
 from stlctl.spec.errors import IntervalError, RedefinitionError, SpecError, TypeMismatchError, UnitError
 from stlctl.spec.terms import TermRules, mpos, tpos
@@ -126,11 +127,12 @@ class Builder(TermRules):
         if old is not None:
             raise RedefinitionError(f"{what} is defined twice", pos, f"combine both parts with 'and' in one {what}")
         f = self._formula(value, pos, what)
-        deep = too_deep(f)
+        memo = tree_stats(f)  # one walk for both limits
+        deep = too_deep(f, MAX_NESTING, memo)
         if deep is not None:
             raise SpecError(f"the {what} formula nests deeper than {MAX_NESTING} levels", deep.pos or pos,
                             "stlctl's nesting limit; split it with 'let' names or flatten chains of operators")
-        size = expanded_size(f)
+        size = expanded_size(f, memo)
         if size > MAX_NODES:
             raise SpecError(f"the {what} formula has {size:,} nodes once its 'let' names are substituted "
                             f"(at most {MAX_NODES:,})", pos, "each 'let' is copied where it is used")
