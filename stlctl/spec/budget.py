@@ -40,10 +40,11 @@ def check_entries(entries: int, dtype: torch.dtype, what: str, semantics: str) -
     """Refuse (before allocating) a window node that would aggregate more than MAX_ENTRIES values."""
     if entries > MAX_ENTRIES:
         gb = estimate_bytes(entries, dtype) / 1e9
+        advice = ("shorter intervals or traces" if semantics in ("classical", "boolean") else
+                  "--semantics classical (exact; it streams over F and G windows) or shorter intervals or traces")
         raise WindowTooLargeError(
             f"{what}: the {semantics} semantics needs {entries:.3g} window entries here (about {gb:,.1f} GB at "
-            f"once); stlctl's limit is {MAX_ENTRIES:.3g} entries. Use --semantics classical (exact; it streams "
-            "over the window) or shorter intervals or traces")
+            f"once); stlctl's limit is {MAX_ENTRIES:.3g} entries. Use {advice}")
 
 
 def chunked(fn: Callable[[int, int], Tensor], n: int, per_step: int, grad: bool) -> Tensor:
