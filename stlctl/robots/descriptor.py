@@ -34,9 +34,7 @@ e.g. the URDF arm's ``urdf`` and ``joints``; unknown to other systems), ``valida
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
-from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +43,7 @@ import torch
 import yaml
 
 from stlctl.resources import find_robot, robot_index
+from stlctl.robots.descriptor_io import non_finite, number, read_text
 from stlctl.robots.errors import DescriptorError  # defined there (no import cycles); importable from here
 from stlctl.robots.signals import MapContext, SignalDef, parse_signals
 from stlctl.robots.system import System, signal_maps, systems
@@ -119,59 +118,17 @@ def resolve_robot_path(name_or_path: str, directory: Path | None = None) -> Path
 def load_robot(name_or_path: str | Path, directory: Path | None = None) -> RobotSpec:
     path = resolve_robot_path(str(name_or_path), directory)
     try:
-        raw = yaml.safe_load(_read_text(path))
+        raw = yaml.safe_load(read_text(path))
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
         raise DescriptorError(path, "", f"{where}not valid YAML ({getattr(exc, 'problem', exc)})") from None
     if not isinstance(raw, dict):
         raise DescriptorError(path, "", "expected a mapping at the top level")
-    bad = _non_finite(raw)
+    bad = non_finite(raw)
     if bad is not None:
         raise DescriptorError(path, bad[0], f"must be a finite number, got {bad[1]}")
     return _Validator(path, raw).robot()
-
-
-def _read_text(path: Path) -> str:
-    """The descriptor's text: UTF-8 (a BOM dropped); a directory or another encoding is a DescriptorError."""
-    if path.is_dir():
-        raise DescriptorError(path, "", "is a directory, not a descriptor file")
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise DescriptorError(path, "", f"cannot read: {exc.strerror or exc}") from None
-    try:
-        return data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise DescriptorError(path, "", f"not UTF-8 text (invalid byte 0x{data[exc.start]:02x} at byte offset "
-                              f"{exc.start}); save it as UTF-8") from None
-
-
-def _non_finite(node: Any, key: str = "") -> tuple[str, float] | None:
-    """The dotted key and value of the first NaN or infinite number (YAML ``.nan`` / ``.inf``)."""
-    if isinstance(node, float) and not math.isfinite(node):
-        return key, node
-    items = node.items() if isinstance(node, dict) else enumerate(node) if isinstance(node, list) else ()
-    for k, v in items:
-        found = _non_finite(v, f"{key}[{k}]" if isinstance(k, int) else (f"{key}.{k}" if key else str(k)))
-        if found is not None:
-            return found
-    return None
-
-
-def _number(path: Path, key: str, value: Any) -> float:
-    if isinstance(value, bool):
-        raise DescriptorError(path, key, f"expected a number, got {value!r}")
-    if isinstance(value, (int, float)):
-        if not math.isfinite(value):
-            raise DescriptorError(path, key, f"must be a finite number, got {value}")
-        return float(value)
-    if isinstance(value, str):
-        try:  # fractions such as "1/6" keep dt exact enough for seconds -> steps
-            return float(Fraction(value.replace(" ", "")))
-        except (ValueError, ZeroDivisionError, OverflowError):
-            pass
-    raise DescriptorError(path, key, f"expected a number, got {value!r}")
 
 
 class _Validator:
@@ -196,7 +153,7 @@ class _Validator:
         unknown = sorted(set(self.raw) - self.KNOWN - own)
         if unknown:
             raise self.err(unknown[0], f"unknown key (known: {', '.join(sorted(self.KNOWN | own))})")
-        dt = _number(self.path, "dt", self.need("dt"))
+        dt = number(self.path, "dt", self.need("dt"))
         if dt <= 0:
             raise self.err("dt", f"must be > 0, got {dt}")
         substeps = self.raw.get("substeps", 1)
@@ -247,8 +204,8 @@ class _Validator:
             key = f"controls.{name}"
             if not isinstance(box, dict) or "low" not in box or "high" not in box:
                 raise self.err(key, "expected {low: number, high: number}")
-            lo = _number(self.path, f"{key}.low", box["low"])
-            hi = _number(self.path, f"{key}.high", box["high"])
+            lo = number(self.path, f"{key}.low", box["low"])
+            hi = number(self.path, f"{key}.high", box["high"])
             if lo > hi:
                 raise self.err(key, f"low > high ({lo} > {hi})")
             low.append(lo)
@@ -266,7 +223,7 @@ class _Validator:
                     got = len(vals) if isinstance(vals, list) else type(vals).__name__
                     raise self.err(f"init.{key}", f"expected a list of {n} numbers (one per state), "
                                    f"got {got}")
-                init[key] = [_number(self.path, f"init.{key}[{i}]", v) for i, v in enumerate(vals)]
+                init[key] = [number(self.path, f"init.{key}[{i}]", v) for i, v in enumerate(vals)]
         if "low" in init and "high" in init:
             for i, (lo, hi) in enumerate(zip(init["low"], init["high"], strict=True)):
                 if lo > hi:
@@ -289,14 +246,8 @@ class _Validator:
 
 def _system_class(name: Any, path: Path) -> type[System]:
     """The class for ``system: name`` (built-in, entry point or ``module:Class``; robots/plugins.py)."""
-    try:
-        from stlctl.robots.plugins import system_class  # here: plugins imports this module's error
-    except ModuleNotFoundError:  # plug-ins not installed yet: built-in systems only
-        registry = systems()
-        if name not in registry:
-            raise DescriptorError(path, "system", f"unknown system {name!r} "
-                                  f"(registered: {', '.join(sorted(registry))})") from None
-        return registry[name]
+    from stlctl.robots.plugins import system_class  # here: plugins imports the systems this module does
+
     return system_class(name, path)
 
 
