@@ -126,19 +126,22 @@ def test_chunked_windows_equal_one_shot_and_bound_each_call(monkeypatch, sem: st
     sig = {"x": torch.rand(3, 200, 1, dtype=torch.float64)}
     with torch.no_grad():
         one_shot = compile_formula(f, sem).traces(sig)
-    sizes: list[int] = []
+    calls: list[tuple[int, int, int]] = []  # (entries per chunk, entries per step, entries in all)
     real = budget.chunked
 
-    def spy(fn, n, per_step, grad):  # noqa: ANN001, ANN202
-        out = real(fn, n, per_step, grad)
-        sizes.append(min(n, max(1, budget.CHUNK_ENTRIES // per_step)) * per_step)
-        return out
+    def spy(fn, n, per_step, grad):  # noqa: ANN001, ANN202 - records the steps each real call covers
+        def block(lo: int, hi: int):  # noqa: ANN202
+            calls.append(((hi - lo) * per_step, per_step, n * per_step))
+            return fn(lo, hi)
+
+        return real(block, n, per_step, grad)
 
     monkeypatch.setattr(budget, "CHUNK_ENTRIES", 2000)
     monkeypatch.setattr("stlctl.spec.operators.chunked", spy)
     with torch.no_grad():
         chunked = compile_formula(f, sem).traces(sig)
-    assert sizes and max(sizes) <= 2000 * 1.01 + 3 * 61 * 61  # one step of the widest node at most
+    assert any(total > 2000 for _, _, total in calls)  # some node was split into chunks
+    assert all(chunk <= max(2000, step) for chunk, step, _ in calls)  # each call within the bound
     for key, value in one_shot.items():
         torch.testing.assert_close(chunked[key], value, rtol=1e-12, atol=1e-12)
 
