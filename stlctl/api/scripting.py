@@ -113,7 +113,9 @@ def monitor_doc(results: list[Any]) -> list[dict[str, Any]]:
 
 
 def report_doc(run_dirs: list[Path]) -> list[dict[str, Any]]:
-    """``stlctl report --json``: per run its seed, every cycle's evaluation and the wall time per phase."""
+    """``stlctl report --json``: per run its seed, every cycle's evaluation, the safety of its collected
+    system runs (``collection``, as in ``stlctl eval --json``) and the wall time per phase."""
+    from stlctl.loop.collection import collection_json, collection_rows
     from stlctl.loop.report import cycle_rows
     from stlctl.runs import RunDir
 
@@ -125,5 +127,6 @@ def report_doc(run_dirs: list[Path]) -> list[dict[str, Any]]:
             if m.get("event") == "step":
                 secs[m["step"]] = secs.get(m["step"], 0.0) + float(m["seconds"])
         out.append({"run": str(run.path), "seed": (run.config().get("train") or {}).get("seed"),
-                    "cycles": [rec.as_dict() for rec in cycle_rows(run)], "wall_seconds": secs})
+                    "cycles": [rec.as_dict() for rec in cycle_rows(run)],
+                    "collection": collection_json(collection_rows(run)), "wall_seconds": secs})
     return out

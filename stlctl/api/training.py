@@ -22,8 +22,8 @@ from stlctl.robots.descriptor import RobotSpec, load_robot
 from stlctl.settings import Row, SettingsError, describe
 from stlctl.spec import load_spec
 
-__all__ = ["CycleEval", "RunContext", "Step", "cycle_table", "evaluate_run", "new_run", "open_run", "open_or_new_run",
-           "report_text", "run_settings", "settings_rows", "step", "train"]
+__all__ = ["CycleEval", "RunContext", "Step", "collection", "cycle_table", "evaluate_run", "new_run", "open_run",
+           "open_or_new_run", "report_text", "run_settings", "settings_rows", "step", "train"]
 
 
 def run_settings(robot: RobotSpec, overrides: dict[str, Any] | None = None) -> TrainConfig:
@@ -137,17 +137,33 @@ def cycle_table(ctx: RunContext) -> str:
 
 
 def report_text(run_dirs: list[Path]) -> str:
-    """Per-cycle Markdown tables of runs, their wall time per phase, and (several runs) the spread."""
+    """Per-cycle Markdown tables of runs (evaluation; safety of the collected system runs), their wall
+    time per phase, and (several runs) the spread."""
+    from stlctl.loop.collection import collection_markdown, collection_rows, collection_spread_markdown
     from stlctl.loop.report import cycle_rows, phase_line, spread_markdown, table_markdown
     from stlctl.runs import RunDir
 
     opened = [RunDir.open(r) for r in run_dirs]
-    parts, all_rows = [], []
+    parts, all_rows, all_collected = [], [], []
     for run in opened:
-        rows = cycle_rows(run)
+        rows, collected = cycle_rows(run), collection_rows(run)
         all_rows.append(rows)
+        all_collected.append(collected)
         seed = (run.config().get("train") or {}).get("seed", "?")
         parts += [f"\n{run.path} (seed {seed})", table_markdown(rows), phase_line(run)]
+        if collected:
+            parts += ["system runs (collection):", collection_markdown(collected)]
     if len(opened) > 1:
         parts += ["\nacross runs: mean (min-max)", spread_markdown(all_rows)]
+        if any(all_collected):
+            parts += ["system runs (collection) across runs: summed; worst barrier of all",
+                      collection_spread_markdown(all_collected)]
     return "\n".join(parts)
+
+
+def collection(ctx: RunContext, upto: int | None = None) -> dict[str, Any]:
+    """The safety of the run's collected system runs (``"collection"`` of ``stlctl eval --json``): totals
+    over cycles 0 (initial exploration) to ``upto`` (default: all) and each cycle's numbers."""
+    from stlctl.loop.collection import collection_json, collection_rows
+
+    return collection_json(collection_rows(ctx.run, upto))

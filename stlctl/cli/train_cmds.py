@@ -159,7 +159,9 @@ def eval_cmd(
         if as_json:
             from stlctl.api.jsonout import dumps
 
-            sys.stdout.write(dumps(eval_json(rec), indent=2) + "\n")
+            doc = eval_json(rec)
+            doc["collection"] = api.collection(ctx, rec.cycle)  # the runs that made cycle rec.cycle's data, and its own
+            sys.stdout.write(dumps(doc, indent=2) + "\n")
             return
         n = episodes or ctx.cfg.eval_episodes
         out.print(eval_table(rec, f"{ctx.run.path} cycle {rec.cycle}: {n} initial states; {rec.system_runs} "

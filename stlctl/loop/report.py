@@ -1,10 +1,12 @@
-"""``report.md``: the per-cycle table in the paper's form (Table I), from the cycles' eval.json."""
+"""``report.md``: the per-cycle table in the paper's form (Table I), from the cycles' eval.json, and the
+safety of the system runs collected per cycle (:mod:`stlctl.loop.collection`)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 from stlctl.atomic import atomic_write_text
+from stlctl.loop.collection import collection_markdown, collection_rows
 from stlctl.loop.evaluate import CycleEval, ModeStats
 from stlctl.runs import RunDir
 
@@ -39,6 +41,11 @@ def write_report(run: RunDir, title: str, timings: dict[str, float] | None = Non
     rows = cycle_rows(run)
     parts = [f"# {title}", "", "Evaluation after each cycle on random initial states (classical robustness).", "",
              table_markdown(rows), ""]
+    collected = collection_rows(run)
+    if collected:
+        parts += ["System runs (collection): the runs that made the data, on the robot (cycle 0: initial "
+                  "exploration; then policy + filter), by the barrier rows on their real states.", "",
+                  collection_markdown(collected), ""]
     if rows:
         last = rows[-1].modes.get("cbf") or ModeStats(0.0, 0.0, 0.0, 0, 0)
         parts += [f"Per-step execution (last cycle, with filter): policy {last.policy_ms_median:.3f} ms "

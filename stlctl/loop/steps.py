@@ -26,6 +26,7 @@ from stlctl.learn import checkpoint
 from stlctl.learn.improve import improve_policy, pool_sampler
 from stlctl.learn.model import ModelDivergedError, Transitions, train_model
 from stlctl.loop.calibrate import calibrate, finite
+from stlctl.loop.collection import record as record_collection
 from stlctl.loop.context import RunContext
 from stlctl.loop.controller import PolicyNominal, SafeController, cycle_filter
 from stlctl.loop.curves import log_model_curve, log_policy_curve, plot_learning
@@ -66,6 +67,7 @@ def init_data(ctx: RunContext) -> None:
             tick(1)
     finally:
         system.close()
+    record_collection(ctx, 0)
     ctx.run.log("init_data", runs=len(stats), transitions=sum(n for n, _ in stats),
                 estops=sum(s for _, s in stats), final_amplitude=amp)
 
@@ -162,6 +164,7 @@ def collect_step(ctx: RunContext, k: int) -> None:
             tick(1)
     finally:
         system.close()
+    record_collection(ctx, k)
 
 
 def evaluate_cycle(ctx: RunContext, k: int, episodes: int | None = None) -> tuple[CycleEval, Evaluation]:
