@@ -55,8 +55,8 @@ LEGACY = np.load(Path(__file__).parent / "fixtures" / "baxter_legacy.npz")
 
 def test_signals_identical_to_the_dedicated_module(robot):
     sig = robot.signals_of(torch.as_tensor(LEGACY["x"]))
-    np.testing.assert_allclose(sig["p"].numpy(), LEGACY["p"], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(sig["tilt"].numpy(), LEGACY["tilt"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(sig["p"].numpy(), LEGACY["p"], rtol=0, atol=0)
+    np.testing.assert_allclose(sig["tilt"].numpy(), LEGACY["tilt"], rtol=0, atol=0)
 
 
 def test_dynamics_identical_to_the_dedicated_module(arm):

@@ -207,6 +207,8 @@ class Kinematics:
         shape = x.shape[:-1]
         rot = torch.eye(3, **kw).expand(*shape, 3, 3)
         pos = torch.zeros(3, **kw).expand(*shape, 3)
+        # cos/sin of all angles in one call each: the vectorised kernels round like the removed Baxter FK
+        cos, sin = torch.cos(x[..., :self.n]), torch.sin(x[..., :self.n])
         for st, (xyz, r0, axis) in zip(self.steps(link), self._constants(link, x.dtype, x.device), strict=True):
             pos = pos + rot @ xyz
             rot = rot @ r0
@@ -216,7 +218,9 @@ class Kinematics:
             if st.kind == "prismatic":
                 pos = pos + (rot @ axis) * q[..., None]
             elif abs(st.axis[2]) == 1.0:  # about +-z (most arms): R @ Rz(+-q) column by column
-                c, s = torch.cos(q)[..., None], torch.sin(q)[..., None] * float(st.axis[2])
+                c, s = ((cos[..., st.index, None], sin[..., st.index, None]) if st.index >= 0
+                        else (torch.cos(q)[..., None], torch.sin(q)[..., None]))
+                s = s if st.axis[2] > 0 else -s
                 cx, cy = rot[..., :, 0], rot[..., :, 1]
                 rot = torch.stack((c * cx + s * cy, c * cy - s * cx, rot[..., :, 2]), dim=-1)
             else:

@@ -157,9 +157,13 @@ def link_tilt(ctx: MapContext, link: Any = None, axis: Any = (0.0, 0.0, 1.0)) ->
     if np.linalg.norm(ax) < 1e-12:
         raise ValueError("axis must not be zero")
     ax = ax / np.linalg.norm(ax)
+    col = int(np.argmax(np.abs(ax))) if np.count_nonzero(ax) == 1 else -1  # a link axis itself: its column
 
     def fn(x: torch.Tensor) -> torch.Tensor:
         rot = kin.link_pose(x, name)[1]
+        if col >= 0:
+            v = rot[..., :, col]  # the strided view, unscaled: rounds exactly like the removed Baxter FK
+            return tilt_from_down(v if ax[col] > 0 else -v)
         return tilt_from_down(rot @ torch.as_tensor(ax, dtype=x.dtype, device=x.device))
 
     return 1, fn
