@@ -110,6 +110,9 @@ def test_a_run_without_collection_json_is_counted_from_its_data(trained: Path, t
     doc = json.loads(invoke("report", str(old), "--json"))[0]["collection"]
     check_against_data(old, {str(c["cycle"]): c for c in doc["cycles"]})
     assert not (old / "collection.json").exists()  # reading writes nothing
+    (old / "collection.json").write_text("{not json")
+    r = runner.invoke(app, ["report", str(old)])
+    assert r.exit_code == 1 and "collection.json is damaged" in r.output and "Traceback" not in r.output
 
 
 def _explore(run: Path, *sets: str) -> dict[str, Any]:

@@ -28,7 +28,7 @@ from typing import Any
 from stlctl.atomic import atomic_write_text, strict_json
 from stlctl.loop.context import RunContext
 from stlctl.loop.rundata import DataRun, RunData
-from stlctl.runs import RunDir
+from stlctl.runs import RunDir, RunDirError
 from stlctl.safety import BarrierRows
 
 FILE = "collection.json"
@@ -83,7 +83,11 @@ def read_recorded(run: RunDir) -> dict[int, CollectionStats]:
     path = run.path / FILE
     if not path.is_file():
         return {}
-    return {int(k): CollectionStats.from_dict(v) for k, v in json.loads(path.read_text()).items()}
+    try:
+        return {int(k): CollectionStats.from_dict(v) for k, v in json.loads(path.read_text()).items()}
+    except (ValueError, KeyError, TypeError, AttributeError) as exc:
+        raise RunDirError(f"{path} is damaged ({type(exc).__name__}: {exc}); remove it: it is counted again "
+                          "from data/") from None
 
 
 def record(ctx: RunContext, cycle: int) -> CollectionStats:

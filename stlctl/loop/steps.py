@@ -7,6 +7,9 @@
 * ``collect``: ``N_s`` runs of policy ``k`` through filter ``k``, appended to the data;
 * ``eval``: cycle ``k`` on the system with and without the filter (``eval.json``, plots).
 
+``init`` and ``collect`` also record the safety of their runs on the robot (violated rows, e-stops,
+worst barrier; :mod:`stlctl.loop.collection`) in ``collection.json``.
+
 A step writes its outputs atomically and the scheduler (:mod:`stlctl.loop.plan`) marks it done
 afterwards, so an interrupted run redoes at most the step in progress; every step draws its
 randomness from :class:`~stlctl.loop.seeds.Seeds` by ``(seed, cycle, step)`` alone, so a resumed
