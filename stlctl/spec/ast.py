@@ -80,31 +80,29 @@ def conjuncts(f: Formula) -> tuple[Formula, ...]:
 
 def make_and(parts: list[Formula] | tuple[Formula, ...], pos: Pos = NOPOS) -> Formula:
     """n-ary conjunction, flattened, with ``true`` dropped and ``false`` absorbing."""
-    flat: list[Formula] = []
-    for p in parts:
-        for c in conjuncts(p):
-            if isinstance(c, BoolConst):
-                if not c.value:
-                    return BoolConst(False, pos=c.pos)
-                continue
-            flat.append(c)
-    if not flat:
-        return BoolConst(True, pos=pos)
-    return flat[0] if len(flat) == 1 else And(tuple(flat), pos=pos)
+    return _flatten(parts, And, absorbing=False, pos=pos)
 
 
 def make_or(parts: list[Formula] | tuple[Formula, ...], pos: Pos = NOPOS) -> Formula:
+    """n-ary disjunction, flattened, with ``false`` dropped and ``true`` absorbing."""
+    return _flatten(parts, Or, absorbing=True, pos=pos)
+
+
+def _flatten(parts: list[Formula] | tuple[Formula, ...], cls: type[And] | type[Or], absorbing: bool,
+             pos: Pos) -> Formula:
+    # One rule for both: nested nodes of the same kind merge, the neutral constant goes, the
+    # absorbing one decides the whole formula, and an empty result is the neutral constant.
     flat: list[Formula] = []
     for p in parts:
-        for c in (p.children if isinstance(p, Or) else (p,)):
+        for c in (p.children if isinstance(p, cls) else (p,)):
             if isinstance(c, BoolConst):
-                if c.value:
-                    return BoolConst(True, pos=c.pos)
+                if c.value == absorbing:
+                    return BoolConst(absorbing, pos=c.pos)
                 continue
             flat.append(c)
     if not flat:
-        return BoolConst(False, pos=pos)
-    return flat[0] if len(flat) == 1 else Or(tuple(flat), pos=pos)
+        return BoolConst(not absorbing, pos=pos)
+    return flat[0] if len(flat) == 1 else cls(tuple(flat), pos=pos)
 
 
 def signals_used(node: Formula | Expr) -> set[str]:
