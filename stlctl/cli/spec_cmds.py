@@ -166,17 +166,26 @@ def robots_list(ctx: typer.Context, as_json: Annotated[bool, typer.Option(
 
             sys.stdout.write(dumps(robots_doc(entries), indent=2) + "\n")
             return
+        # One line per robot where it fits: names never wrap (a user types them), the signal list
+        # folds, and the description is shown only on a wide terminal (`robots show` has it whole).
+        wide = out.width >= 120
         table = Table(title="robots", title_justify="left")
-        for col in ("name", "system", "dt [s]", "states", "controls", "signals", "from", "description"):
-            table.add_column(col)
+        for col in ("name", "system", "dt [s]", "x/u"):
+            table.add_column(col, no_wrap=True)
+        table.add_column("signals", overflow="fold", ratio=1)
+        table.add_column("from", no_wrap=True)
+        if wide:
+            table.add_column("description", no_wrap=True, overflow="ellipsis", max_width=48)
         for entry in entries:
             r = entry.robot
             if r is None:
-                table.add_row(entry.name, "[red]invalid[/red]", "", "", "", "", entry.origin, entry.error or "")
-                continue
-            sigs = ", ".join(f"{n}({s.dim})" if s.dim > 1 else n for n, s in r.signals.items())
-            table.add_row(r.name, r.system, f"{r.dt:.4g}", str(r.n_state), str(r.n_control), sigs, entry.origin,
-                          entry.summary)
+                row = [entry.name, "[red]invalid[/red]", "", "", entry.error or "", entry.origin]
+            else:
+                names = [f"{n}({s.dim})" if s.dim > 1 else n for n, s in r.signals.items()]
+                # A fleet has dozens: the first few and a count keep the row short (--json has all).
+                sigs = ", ".join(names) if len(names) <= 6 else f"{', '.join(names[:3])}, … ({len(names)})"
+                row = [r.name, r.system, f"{r.dt:.4g}", f"{r.n_state}/{r.n_control}", sigs, entry.origin]
+            table.add_row(*row, *([entry.summary if r is not None else ""] if wide else []))
         out.print(table)
 
 
