@@ -108,7 +108,7 @@ class CBFFilter:
         self.w = np.asarray(cfg.weight_vector(self.m), dtype=np.float64)
         self.qp = make_qp(cfg.backend, self.w, cfg.slack_penalty, dims,
                           cfg.clarabel_settings())
-        self.soc_dims = tuple(dims[j] for j in soc_rows)
+        self.soc_rows, self.soc_dims = soc_rows, tuple(dims[j] for j in soc_rows)
         self._pruned: dict[int, object] = {}   # kept linear rows -> program (see _solve)
 
     @classmethod
@@ -193,7 +193,7 @@ class CBFFilter:
         if self.R < PRUNE_MIN_ROWS or self.cfg.backend != "clarabel":
             return self.qp.solve(lo, hi, a, g, P, r)
         lin = np.flatnonzero(~self.is_soc & (g + np.minimum(a * lo, a * hi).sum(1) < 0.0))
-        rows = np.r_[lin, np.flatnonzero(self.is_soc)]
+        rows = np.concatenate((lin, self.soc_rows))
         qp = self._pruned.get(len(lin))
         if qp is None:
             qp = self._pruned[len(lin)] = make_qp("clarabel", self.w, self.cfg.slack_penalty,
