@@ -144,7 +144,9 @@ class RunDir:
                 "command": " ".join(sys.argv), "git_commit": git_commit(), "versions": versions()}
         atomic_write_text(path / "config.yaml", yaml.safe_dump({**meta, **config}, sort_keys=False))
         atomic_write_text(path / "spec.stl", Path(spec_path).read_text())
-        atomic_write_text(path / "robot.yaml", Path(robot_path).read_text())
+        from stlctl.robots.urdf_descriptor import portable_descriptor_text  # a relative urdf: made absolute
+
+        atomic_write_text(path / "robot.yaml", portable_descriptor_text(Path(robot_path)))
         from stlctl.robots.plugins import copy_user_modules  # a user's system code, next to robot.yaml
 
         copy_user_modules(Path(robot_path), path)

@@ -77,3 +77,27 @@ def test_xarm_descriptor_checks_and_trains(tmp_path):
     assert trained.returncode == 0, trained.stdout[-2000:] + trained.stderr[-3000:]
     done = json.loads((tmp_path / "run" / "state.json").read_text())["done"]
     assert "eval:1" in done, done  # the one cycle ran to its evaluation
+
+
+def test_a_relative_urdf_still_resolves_from_the_run_directory(tmp_path):
+    # The run keeps a copy of the descriptor in its own folder; a urdf: path relative to the user's
+    # YAML must still find the file from there (resume, eval, Controller.load).
+    import shutil
+
+    import pybullet_data
+
+    from stlctl.robots.descriptor import load_robot
+    from stlctl.runlock import release
+    from stlctl.runs import RunDir
+
+    arms = tmp_path / "user" / "arms"
+    shutil.copytree(Path(pybullet_data.getDataPath()) / "xarm", arms / "xarm")
+    yaml_path = tmp_path / "user" / "xarm6.yaml"
+    yaml_path.write_text(XARM.replace("pybullet_data:xarm/xarm6_robot.urdf", "arms/xarm/xarm6_robot.urdf"))
+    (tmp_path / "user" / "reach.stl").write_text(SPEC)
+    run = RunDir.create(tmp_path / "runs" / "r", {"seed": 0}, tmp_path / "user" / "reach.stl", yaml_path)
+    release(run.path)
+    copied = load_robot(run.path / "robot.yaml")
+    assert copied.n_state == 12 and set(copied.signals) == {"p", "tilt"}
+    assert "# " not in XARM.split("urdf:")[1].split("\n")[0]  # the line had no comment to keep
+    assert str(arms / "xarm" / "xarm6_robot.urdf") in (run.path / "robot.yaml").read_text()

@@ -19,11 +19,14 @@ between a link-frame axis and straight down.
 
 from __future__ import annotations
 
+import json
+import re
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
+import yaml
 
 from stlctl.robots.arm_scene import check_scene
 from stlctl.robots.signals import MapContext
@@ -57,6 +60,30 @@ def resolve_urdf(value: Any, descriptor: Path) -> Path:
     if not path.is_file():
         raise _error(descriptor, "urdf", f"no such URDF file: {path}")
     return path
+
+
+def portable_descriptor_text(descriptor: Path) -> str:
+    """The descriptor's text for a copy kept elsewhere (a run directory): a ``urdf:`` path relative to
+    the descriptor becomes absolute, so resuming or evaluating the run finds the same file.
+
+    Only the value on the top-level ``urdf:`` line changes (comments and layout stay); any other
+    descriptor comes back unchanged."""
+    text = Path(descriptor).read_text()
+    try:
+        raw = yaml.safe_load(text)
+    except yaml.YAMLError:
+        return text
+    value = raw.get("urdf") if isinstance(raw, dict) else None
+    if (raw is None or not isinstance(value, str) or raw.get("system") != "urdf"
+            or value.startswith(("pybullet_data:", "stlctl:")) or Path(value).is_absolute()):
+        return text
+    absolute = str(Path(descriptor).resolve().parent / value)
+    line = re.compile(r"^urdf:[ \t]*(?:'[^']*'|\"[^\"]*\"|[^#\n]*?)[ \t]*(#.*)?$", re.MULTILINE)
+    new, count = line.subn(lambda m: f"urdf: {json.dumps(absolute)}" + (f"  {m.group(1)}" if m.group(1) else ""),
+                           text, count=1)
+    if count == 1 and yaml.safe_load(new).get("urdf") == absolute:
+        return new
+    return yaml.safe_dump({**raw, "urdf": absolute}, sort_keys=False)  # flow style etc.: drop comments
 
 
 def _vector(path: Path, key: str, value: Any, n: int = 3) -> list[float]:
