@@ -92,6 +92,27 @@ def test_same_start_and_controls_give_identical_trajectory(fleet):
     assert np.linalg.norm(a[-1] - a[0]) > 0.5  # the robots did move
 
 
+def test_a_step_after_reset_does_not_depend_on_earlier_episodes():
+    # PyBullet keeps warm-started contact impulses across moved bodies; with 12 robots the first step
+    # after a reset used to differ by up to 4e-5 between repeats of the same one-step episode (seed 1:
+    # the first two draws showed it).
+    robot = load_robot("firefighting12")
+    sim = robot.make_system()
+    rng = np.random.default_rng(1)
+    lo, hi = np.asarray(robot.u_low), np.asarray(robot.u_high)
+    try:
+        for _ in range(2):
+            x0, u = sim.sample_initial_state(rng), rng.uniform(lo, hi)
+            steps = []
+            for _ in range(3):
+                sim.reset(x0)
+                steps.append(sim.step(u))
+            np.testing.assert_array_equal(steps[1], steps[0])
+            np.testing.assert_array_equal(steps[2], steps[0])
+    finally:
+        sim.close()
+
+
 def test_controls_are_clipped_to_the_box(fleet):
     x0 = np.array([1.0, 4.0, 0.0, 1.0, 1.0, 6.0, 0.0, 1.0, 9.0, 5.0, 0.0, -1.0])
     wild = np.array([2.0, 9.0, -1.0, -9.0, 0.3, 0.2])

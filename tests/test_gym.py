@@ -60,15 +60,7 @@ def run(env, actions, **reset) -> tuple[list[float], dict, np.ndarray]:  # noqa:
     return rewards, info, np.stack(trace)
 
 
-# Measured: FleetSystem.reset leaves PyBullet's contact cache from the previous episode, so with 12
-# robots the first step after a seeded reset differs by up to 1e-4 between episodes (check_env asserts
-# determinism). Reported to the robots' owner; non-strict so the test passes once fleet.py is fixed.
-NOT_DETERMINISTIC = {"firefighting12": "fleet reset keeps PyBullet contact state between episodes"}
-
-
-@pytest.mark.parametrize("robot", [pytest.param(p.stem, marks=pytest.mark.xfail(reason=NOT_DETERMINISTIC[p.stem],
-                                                                              strict=False))
-                                   if p.stem in NOT_DETERMINISTIC else p.stem for p in list_descriptors()])
+@pytest.mark.parametrize("robot", [p.stem for p in list_descriptors()])
 def test_check_env_passes_on_every_shipped_robot(robot: str) -> None:
     env = stl_gym.make(shipped_spec(robot), robot)
     try:

@@ -107,6 +107,7 @@ class Fleet(System):
         self.n, self.arena, self.regions, self.starts, self.min_separation, self.params = self._parse(robot)
         self.substeps = robot.substeps
         self.pb = direct_client()
+        self._stepped = False
         self._build()
 
     @classmethod
@@ -165,6 +166,7 @@ class Fleet(System):
         parked = np.zeros((self.n, 4))
         parked[:, 1], parked[:, 3] = 2.0 * np.arange(self.n), 1.0  # 2 m apart, facing +x
         self.reset(parked.reshape(-1))
+        self._stepped = False
 
     def _hold(self, targets: np.ndarray) -> None:
         torque = self.params["wheel_torque"]
@@ -177,6 +179,13 @@ class Fleet(System):
         x0 = np.asarray(x0, dtype=np.float64)
         if x0.shape != (4 * self.n,) or not np.all(np.isfinite(x0)):
             raise ValueError(f"fleet state must be {4 * self.n} finite numbers, got shape {x0.shape}")
+        if self._stepped:
+            # Moving bodies does not clear PyBullet's contact cache (warm-started impulses), and
+            # restoreState does not either: a step after reset then depends on the episodes before
+            # it (up to 1e-4 m with 12 robots). A fresh world makes every episode start alike.
+            self._stepped = False
+            self.pb.resetSimulation()
+            self._build()
         for b, (px, py, s, c) in zip(self.bodies, x0.reshape(self.n, 4), strict=True):
             q = self.pb.getQuaternionFromEuler([0.0, 0.0, math.atan2(s, c)])
             com = np.array([px, py, REST_Z]) + _rotation(q) @ self.com_offset
@@ -205,6 +214,7 @@ class Fleet(System):
         return np.stack([u[:, 0] - half, u[:, 0] + half], axis=1) / WHEEL_RADIUS
 
     def step(self, u: np.ndarray) -> np.ndarray:
+        self._stepped = True
         self._hold(self.wheel_targets(u))
         for _ in range(self.substeps):
             self.pb.stepSimulation()
