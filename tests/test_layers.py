@@ -199,3 +199,10 @@ def test_the_paths_the_doc_names_exist() -> None:
     assert paths, "the doc names no paths: has its format changed?"
     missing = sorted(p for p in paths if not (ROOT / p).exists() and not (PKG / p).exists())
     assert not missing, f"docs/dev/architecture.md names paths that do not exist: {missing}"
+
+
+def test_no_module_over_300_lines() -> None:
+    # Modules of 100-300 lines are the house rule (issue 9); a longer one is a sign it does two jobs.
+    long = {str(p.relative_to(ROOT)): n for p in PKG.rglob("*.py")
+            if (n := len(p.read_text().splitlines())) > 300}
+    assert not long, f"split these modules (lines): {long}"
