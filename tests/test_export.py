@@ -56,17 +56,18 @@ def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return run
 
 
-def _states() -> np.ndarray:
-    """10 runs of 20 states: from the start region straight at the obstacle disc and through it, so
-    the filter's rows are active and some controls must be corrected."""
-    rng = np.random.default_rng(3)
-    eps = []
-    for _ in range(10):
-        start = np.array([rng.uniform(-1.6, -1.2), rng.uniform(-0.3, 0.3)])
-        path = start + np.linspace(0.0, 1.0, 20)[:, None] * (np.array([0.1, 0.0]) - start)
-        vel = np.gradient(path, axis=0) / 0.25
-        eps.append(np.hstack([path, vel]))
-    return np.array(eps)
+def _bench_states(runs: int, robot: str, seed: int = 0) -> np.ndarray:
+    """The states ``benchmarks/export.py`` times, so the parity test and the latency table share them:
+    for the point mass, runs from the start region straight at the obstacle disc and through it (the
+    filter's rows are active and some controls must be corrected); for Baxter, the robot's starts
+    with the joints wandering off."""
+    import importlib.util
+
+    bench_file = Path(__file__).parents[1] / "benchmarks" / "export.py"
+    spec = importlib.util.spec_from_file_location("bench_export", bench_file)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    return bench.states(runs, robot, seed)
 
 
 def _in_package(ctrl: stlctl.Controller, states: np.ndarray, use: bool) -> tuple[np.ndarray, int]:
@@ -84,7 +85,7 @@ def test_exported_controls_equal_the_package_without_torch(run_dir: Path, tmp_pa
     assert {RUNTIME, "_qp.py", "_polish.py", "controller.npz", "controller.json"} <= {p.name for p in out.iterdir()}
     meta = json.loads((out / "controller.json").read_text())
     assert meta["robot"] == "point_mass" and meta["cycle"] == 1 and meta["filter"]["R"] > 0
-    states = _states()
+    states = _bench_states(10, "point_mass", 3)  # 10 runs of 20 states
     assert states.shape[:2] == (10, 20)
     np.save(tmp_path / "states.npy", states)
     res = subprocess.run([sys.executable, "-c", BLOCKED, str(out), str(tmp_path / "states.npy")],
@@ -171,13 +172,7 @@ def test_an_arm_exports_with_its_forward_kinematics(tmp_path: Path) -> None:
     meta = json.loads((out / "controller.json").read_text())
     assert "chain" in meta["filter"]["signal_maps"]["groups"]
     ctrl = stlctl.Controller.load(run)
-    import importlib.util
-
-    bench_file = Path(__file__).parents[1] / "benchmarks" / "export.py"   # the benchmark's states
-    spec = importlib.util.spec_from_file_location("bench_export", bench_file)
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
-    states = bench.states(10, "baxter")                       # 10 runs of 20 states from the starts, joints wandering
+    states = _bench_states(10, "baxter")                      # 10 runs of 20 states from the starts, joints wandering
     np.save(tmp_path / "states.npy", states)
     res = subprocess.run([sys.executable, "-c", BLOCKED, str(out), str(tmp_path / "states.npy")],
                          capture_output=True, text=True, timeout=120, cwd=tmp_path)
