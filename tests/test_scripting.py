@@ -127,6 +127,8 @@ def test_robots_json_says_where_each_comes_from(tmp_path: Path, monkeypatch: pyt
     doc = {d["name"]: d for d in json.loads(r.stdout)}
     assert doc["pm2"]["from"] == "$STLCTL_ROBOTS" and doc["baxter"]["from"] == "packaged"
     assert doc["point_mass"]["signals"] == {"p": 2, "v": 2} and doc["point_mass"]["valid"] is True
+    for arm in ("iiwa", "panda"):  # the URDF arms of issue 10 are listed, valid, packaged
+        assert doc[arm]["valid"] is True and doc[arm]["from"] == "packaged"
     r = run("robots")
     assert r.exit_code == 0 and "pm2" in r.output and "from" in r.output  # the table's column of origins
 
