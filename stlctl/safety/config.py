@@ -63,6 +63,10 @@ class CBFConfig:
                                "previous model's normalised one-step errors (b_j(predicted) - b_j(real)) / sigma_j "
                                "on the runs its policy collected, which it had not seen (stlctl.safety.calibration); "
                                "off = the paper's lambda for every row")
+    recalibrate_every: int = setting(5, "while a cycle collects its runs, every this many runs raise each row's lambda "
+                                      "to the conformal quantile of *this* cycle's model on the runs its own policy "
+                                      "collected so far (never lowering it); evaluation then uses the last one. "
+                                      "Cycle 1 has nothing else to go on. 0 = off", at_least(0))
     calibrate_delta: float = setting(0.01, "miss rate of that quantile: lambda_j is exceeded by at most this share of "
                                       "fresh one-step errors (split conformal)",
                                             between(0.0, 1.0, open_lo=True, open_hi=True))
