@@ -1,6 +1,6 @@
 """Model-free baselines side by side: Stable-Baselines3 PPO and SAC on stlctl's Gymnasium bridge.
 
-    PYTHONPATH=. .venv/bin/python benchmarks/baselines.py --quick                  # smoke test, ~1 min
+    PYTHONPATH=. .venv/bin/python benchmarks/baselines.py --quick                  # smoke test, ~1.5 min
     OMP_NUM_THREADS=1 PYTHONPATH=. .venv/bin/python benchmarks/baselines.py \\
         [--tasks unicycle firefighting] [--algos ppo sac] [--rewards terminal dense] [--seed 0] \\
         [--multiples 0.5 1 2 5 10 20] [--max-minutes ppo=9 sac=4.5] \\

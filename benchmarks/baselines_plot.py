@@ -69,8 +69,9 @@ def plot(records: list[dict], points: list[dict], png: Path) -> None:
                             label=f"SB3 {algo.upper()}, {reward} reward")
                     sh = [r for r in rs if "shield" in r]
                     if sh:
-                        ax.plot([r["runs"] for r in sh], [r["shield"][key] for r in sh], ls, color=color,
-                                marker="s", mfc="none", alpha=0.6, label=f"SB3 {algo.upper()} {reward} + stlctl filter")
+                        ax.plot([r["runs"] for r in sh], [r["shield"][key] for r in sh], color=color, ls="none",
+                                marker="s" if reward == "terminal" else "D", ms=8, mfc="none",
+                                label=f"SB3 {algo.upper()} {reward} + stlctl filter")
             ps = sorted((p for p in points if p["task"] == task), key=lambda p: (p["seed"], p["runs"]))
             for seed in sorted({p["seed"] for p in ps}):
                 mine = [p for p in ps if p["seed"] == seed]
@@ -81,7 +82,8 @@ def plot(records: list[dict], points: list[dict], png: Path) -> None:
                         marker="o", label="stlctl with its filter (per cycle)" if first else None)
             if budget:
                 ax.axvline(budget, color="grey", lw=0.8)
-                ax.text(budget, 1.02, " stlctl budget", color="grey", fontsize=8, transform=ax.get_xaxis_transform())
+                ax.text(budget, 0.5, "stlctl budget ", color="grey", fontsize=8, rotation=90, ha="right", va="center",
+                        transform=ax.get_xaxis_transform())
             ax.set_xscale("log")
             ax.xaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
             ax.set_ylim(-0.03, 1.03)
