@@ -14,26 +14,19 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from typer.testing import CliRunner
 
-from stlctl.cli import app
 from stlctl.loop.context import RunContext
 from stlctl.loop.controller import cycle_filter
 from stlctl.loop.rundata import RunData
 from stlctl.safety.calibration import normalised_scores, row_lambdas
+from tests.test_collection_safety import invoke
 
-runner = CliRunner()
 EVERY, RUNS = 2, 5
 SMALL = ["--set", "n_init_runs=8", "--set", f"runs_per_cycle={RUNS}", "--set", "eval_episodes=3",
          "--set", "eval_workers=1", "--set", "model.max_epochs=5", "--set", "policy.layers=1",
          "--set", "policy.width=8", "--set", "improve.n_rollouts=16", "--set", "improve.max_iterations=5",
          "--set", "improve.min_iterations=1", "--set", "improve.val_size=8", "--set", "improve.val_every=1",
          "--set", f"cbf.recalibrate_every={EVERY}"]
-
-
-def invoke(*args: str) -> None:
-    r = runner.invoke(app, list(args))
-    assert r.exit_code == 0, r.output
 
 
 def events(run: Path, name: str) -> list[dict]:

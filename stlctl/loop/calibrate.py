@@ -53,21 +53,52 @@ def calibrate(ctx: RunContext, k: int, data: RunData) -> None:
     ctx.run.log("calibration", cycle=k, transitions=len(scores), lam_rows=[round(float(v), 3) for v in lam])
 
 
-def recalibrate(ctx: RunContext, k: int, filt: CBFFilter, runs: list[tuple[np.ndarray, np.ndarray]],
-                prior: np.ndarray) -> np.ndarray:
-    """Per-row lambdas ``max(filt's lambdas now, conformal quantile of filt's scores on runs)``, set on
+class OwnRunScores:
+    """Model ``k``'s normalised scores on cycle ``k``'s collected runs, in run order, each run scored once.
+
+    The scores come from a filter of its own whose masks start at seed 0 and serve nothing else, so
+    scoring runs ``0..n-1`` in one go (a resumed collection) or a few at a time (an unbroken one)
+    draws the same masks and gives the same scores."""
+
+    def __init__(self, ctx: RunContext, k: int) -> None:
+        self.filt = cycle_filter(ctx, ctx.load_model(k), k)  # its lambdas play no part in the scores
+        self.filt.reseed(0)
+        self.parts: list[np.ndarray] = []
+        self.runs = 0  # runs scored so far (with at least one transition)
+        self.seen = 0  # runs looked at so far
+
+    def of(self, runs: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+        """``z (N, R)`` over the transitions of ``runs``, a list that only grows between calls."""
+        new = [r for r in runs[self.seen:] if len(r[1])]
+        if new:
+            self.parts.append(normalised_scores(self.filt, new))
+            self.runs += len(new)
+        self.seen = len(runs)
+        return np.concatenate(self.parts) if self.parts else np.zeros((0, self.filt.R))
+
+
+def prior_lambdas(ctx: RunContext, k: int, filt: CBFFilter) -> np.ndarray:
+    """The lambdas cycle ``k`` started its collection with (the model step's, or ``cbf.lam``)."""
+    p = ctx.run.cycle(k).calibration
+    doc = json.loads(p.read_text()) if p.exists() else {}
+    prior = doc.get("prior_lam_rows", doc.get("lam_rows"))  # a resumed collection already raised them
+    return np.asarray(prior, float) if prior is not None else np.array(filt.lam_rows, float)
+
+
+def recalibrate(ctx: RunContext, k: int, filt: CBFFilter, scores: OwnRunScores,
+                runs: list[tuple[np.ndarray, np.ndarray]], prior: np.ndarray) -> np.ndarray:
+    """Per-row lambdas ``max(filt's lambdas now, conformal quantile of the scores on runs)``, set on
     ``filt`` and written to cycle ``k``'s ``calibration.json`` (with ``prior``, the lambdas the
     collection started from, and ``source: "collect"``). They only grow within a cycle."""
     cbf = ctx.cfg.cbf
-    filt.reseed(0)  # the masks of a fresh filter, so a resumed collection scores as an unbroken one
-    scores = normalised_scores(filt, runs)
-    lam = np.maximum(np.maximum(prior, filt.lam_rows), row_lambdas(scores, cbf.lam, cbf.calibrate_delta))
+    z = scores.of(runs)
+    lam = np.maximum(np.maximum(prior, filt.lam_rows), row_lambdas(z, cbf.lam, cbf.calibrate_delta))
     filt.set_row_lambdas(lam)
     atomic_write_text(ctx.run.cycle(k).calibration, json.dumps(finite({
         "lam_rows": lam.tolist(), "prior_lam_rows": np.asarray(prior, float).tolist(),
         "rows": [b.label or b.kind for b in ctx.spec.barriers], "delta": cbf.calibrate_delta,
-        "source": "collect", "runs": len(runs), "transitions": len(scores)}), indent=2))
-    ctx.run.log("recalibration", cycle=k, runs=len(runs), transitions=len(scores),
+        "source": "collect", "runs": scores.runs, "transitions": len(z)}), indent=2))
+    ctx.run.log("recalibration", cycle=k, runs=scores.runs, transitions=len(z),
                 lam_rows=[round(float(v), 3) for v in lam])
     return lam
 

@@ -28,7 +28,7 @@ from stlctl.atomic import atomic_write_text, strict_json
 from stlctl.learn import checkpoint
 from stlctl.learn.improve import improve_policy, pool_sampler
 from stlctl.learn.model import ModelDivergedError, Transitions, train_model
-from stlctl.loop.calibrate import calibrate, finite, recalibrate
+from stlctl.loop.calibrate import OwnRunScores, calibrate, finite, prior_lambdas, recalibrate
 from stlctl.loop.collection import record as record_collection
 from stlctl.loop.context import RunContext
 from stlctl.loop.controller import PolicyNominal, SafeController, cycle_filter
@@ -151,37 +151,31 @@ def collect_step(ctx: RunContext, k: int) -> None:
     """N_s runs of policy ``k`` through filter ``k``; every transition appended to the data."""
     c, seeds = ctx.cfg, ctx.seeds
     seeds.seed_globals(k, "collect")
-    done = len(RunData.read(ctx.run).of("collect", k))
+    collected = [(r.states, r.controls) for r in RunData.read(ctx.run).of("collect", k)]
+    done = len(collected)
     tick = ctx.tick(f"cycle {k}: collect with filter", c.runs_per_cycle)
     tick(done)
     stop = emergency_stop(ctx.spec.barriers, ctx.robot, c.emergency_stop)
     system = ctx.robot.make_system()
     try:
         agent = SafeController.for_cycle(ctx, k)
-        prior = _prior_lambdas(ctx, k, agent.filter)
+        prior = prior_lambdas(ctx, k, agent.filter)
         every = c.cbf.recalibrate_every if c.cbf.calibrate and ctx.spec.barriers else 0
+        scores = OwnRunScores(ctx, k) if every else None
         for i in range(done, c.runs_per_cycle):
-            if every and i and (i % every == 0 or i == done) and (n := i // every * every):
+            if scores is not None and i and (i % every == 0 or i == done) and (n := i // every * every):
                 # from the first n runs alone, so a resumed collection recalibrates as an unbroken one
-                own = [(r.states, r.controls) for r in RunData.read(ctx.run).of("collect", k)[:n] if len(r.controls)]
-                recalibrate(ctx, k, agent.filter, own, prior)
+                recalibrate(ctx, k, agent.filter, scores, collected[:n], prior)
             x0 = system.sample_initial_state(seeds.collect_run(k, i))
             # the filter's masks from the run's own seed: a resumed collection gives the same runs
             agent.reset(seeds.collect_filter(k, i))
             ep = run_episode(system, x0, ctx.steps, agent, stop)
             ctx.run.append_run(ep.states, ep.controls, phase="collect", cycle=k, index=i, estop_step=ep.estop_step)
+            collected.append((ep.states, ep.controls))
             tick(1)
     finally:
         system.close()
     record_collection(ctx, k)
-
-
-def _prior_lambdas(ctx: RunContext, k: int, filt) -> np.ndarray:
-    """The lambdas cycle ``k`` started its collection with (the model step's, or ``cbf.lam``)."""
-    p = ctx.run.cycle(k).calibration
-    doc = json.loads(p.read_text()) if p.exists() else {}
-    prior = doc.get("prior_lam_rows", doc.get("lam_rows"))  # a resumed collection already raised them
-    return np.asarray(prior, float) if prior is not None else np.array(filt.lam_rows, float)
 
 
 def evaluate_cycle(ctx: RunContext, k: int, episodes: int | None = None) -> tuple[CycleEval, Evaluation]:
