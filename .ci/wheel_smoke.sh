@@ -19,7 +19,8 @@ WHEEL="$(ls "$WORK"/dist/stlctl-*.whl)"
 echo "$WHEEL"
 # the wheel carries its data: descriptors, specs, the grammar, the export runtime
 for f in stlctl/resources/robots/point_mass.yaml stlctl/resources/specs/point_mass_reach.stl \
-         stlctl/resources/specs/examples/temperature.stl stlctl/spec/grammar.lark; do
+         stlctl/resources/specs/examples/temperature.stl stlctl/spec/grammar.lark \
+         stlctl/resources/presets/lean.yaml; do
   "$PY" -c "import sys, zipfile; sys.exit(0 if '$f' in zipfile.ZipFile('$WHEEL').namelist() else 1)" \
     || { echo "the wheel lacks $f"; exit 1; }
 done
@@ -47,6 +48,11 @@ step "stlctl specs; check a packaged spec by name"
 "$V/python" -c "import json; d = json.load(open('check.json')); assert d['horizon'] == 20, d"
 "$V/stlctl" monitor examples/temperature "$("$V/python" -c "from stlctl.resources import find_spec; \
 print(find_spec('examples/temperature').parent / 'heater_ok.csv')")" --fail-on-violation
+step "stlctl presets; settings --preset lean"
+"$V/stlctl" presets | grep -q lean
+"$V/stlctl" settings --preset lean --changed --json > lean.json
+"$V/python" -c "import json; d = {r['key']: r['value'] for r in json.load(open('lean.json'))}; \
+assert list(d) == ['n_init_runs'] and d['n_init_runs'] < 100, d"
 step "python -m stlctl"
 "$V/python" -m stlctl --help >/dev/null
 step "tiny train"

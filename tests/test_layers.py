@@ -30,6 +30,7 @@ LAYER_OF = {
     "stlctl.runlock": "base",
     "stlctl.settings": "base",
     "stlctl.resources": "base",
+    "stlctl.presets": "base",
     "stlctl.spec": "spec",
     "stlctl.robots": "robots",
     "stlctl.learn": "learn",

@@ -45,6 +45,9 @@ DtOpt = Annotated[float | None, typer.Option("--dt", help="Control period in sec
                                              "needed for intervals written in seconds.")]
 SetOpt = Annotated[list[str] | None, typer.Option("--set", help="Override a setting, e.g. --set improve.n_rollouts=100 "
                                                   "(stlctl settings lists every key).")]
+PresetOpt = Annotated[str | None, typer.Option("--preset", help="A named bundle of settings, applied before "
+                                               "--set: lean (fewer initial runs, see docs/results.md), or a "
+                                               "path to a preset .yaml.")]
 
 
 def _print_version(value: bool) -> None:

@@ -93,7 +93,8 @@ def eval_json(rec: CycleEval) -> dict[str, Any]:
 
 def settings_table(rows: list[Row], changed_only: bool = False) -> Table:
     """Every setting: key, value (bold where it differs from the default), default, help."""
-    t = Table(title="training settings (--set KEY=VALUE; a descriptor's train: section)", title_justify="left")
+    t = Table(title="training settings (--set KEY=VALUE, --preset NAME; a descriptor's train: section)",
+              title_justify="left")
     for col in ("key", "value", "default", "help"):
         t.add_column(col, overflow="fold")
     for r in rows:

@@ -1,8 +1,10 @@
-"""``stlctl specs``: the spec files found by name (./specs, $STLCTL_SPECS, the packaged examples)."""
+"""``stlctl specs`` and ``stlctl presets``: what a name finds (./specs or ./presets, the environment
+variable, the packaged ones)."""
 
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 from typing import Annotated
 
 import typer
@@ -30,4 +32,35 @@ def specs_cmd(as_json: Annotated[bool, typer.Option("--json", help="Print JSON i
             table.add_column(col, overflow="fold")
         for name, (path, origin) in index.items():
             table.add_row(name, origin, str(path))
+        out.print(table)
+
+
+@app.command("presets")
+def presets_cmd(as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")]
+                = False) -> None:
+    """List the presets ``--preset NAME`` finds: ./presets, then $STLCTL_PRESETS (colon-separated),
+    then the packaged ones; ``stlctl settings --preset NAME --changed`` shows what one sets."""
+    with boundary():
+        from stlctl.presets import Preset, load_preset, preset_index
+        from stlctl.settings import SettingsError
+
+        def load(path: Path) -> Preset:  # one broken file in ./presets does not hide the others
+            try:
+                return load_preset(path)
+            except SettingsError as exc:
+                return Preset(path.stem, path, f"INVALID: {exc}", {})
+
+        rows = [(name, origin, load(path)) for name, (path, origin) in preset_index().items()]
+        if as_json:
+            from stlctl.api.jsonout import dumps
+
+            doc = [{"name": n, "from": o, "path": str(p.path), "description": p.description, "settings": p.settings}
+                   for n, o, p in rows]
+            sys.stdout.write(dumps(doc, indent=2) + "\n")
+            return
+        table = Table(title="presets (train --preset NAME; --set still overrides them)", title_justify="left")
+        for col in ("name", "from", "description"):
+            table.add_column(col, overflow="fold")
+        for name, origin, p in rows:
+            table.add_row(name, origin, p.description)
         out.print(table)

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from stlctl.cli.app import RobotOpt, SetOpt, app, boundary, err, out
+from stlctl.cli.app import PresetOpt, RobotOpt, SetOpt, app, boundary, err, out
 
 
 def _row(name: str, res: dict) -> str:
@@ -39,6 +39,7 @@ def sweep_cmd(
     backend: Annotated[str, typer.Option(help="ray, or local (processes on this machine, no Ray).")] = "ray",
     cycles: Annotated[int | None, typer.Option(help="Cycles of every trial.")] = None,
     sets: SetOpt = None,
+    preset: PresetOpt = None,
 ) -> None:
     """Train every combination of SPECs, --grid points and --seeds, each as an ordinary run directory
     under --out, on Ray. Finished trials are skipped and interrupted ones resumed when the same command
@@ -53,7 +54,7 @@ def sweep_cmd(
         if robot is None:
             raise SettingsError("--robot is required")
         trials, robot_path = plan_sweep(list(specs), robot, seeds, grid)
-        base = _overrides(sets, cycles=cycles)
+        base = _overrides(sets, preset, cycles=cycles)
         folder = out_dir or Path("sweeps") / safe_name("_".join([Path(robot).stem, *(Path(s).stem for s in specs)]))
         where = address or ("local processes" if backend == "local" else "a local Ray")
         out.print(f"sweep {folder}: {len(trials)} trials on {where}", markup=False)

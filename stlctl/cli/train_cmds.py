@@ -8,19 +8,27 @@ from typing import Annotated, Any
 
 import typer
 
-from stlctl.cli.app import RobotOpt, SetOpt, app, boundary, out
+from stlctl.cli.app import PresetOpt, RobotOpt, SetOpt, app, boundary, out
 from stlctl.cli.render import eval_json, eval_table, progress_bars, settings_table
 
 RunArg = Annotated[Path, typer.Argument(help="Run directory.")]
 
 
-def _overrides(sets: list[str] | None, **options: Any) -> dict[str, Any]:
-    """``--set`` items and the dedicated options (``--seed``, ...) as one override mapping."""
+def _overrides(sets: list[str] | None, preset: str | None = None, **options: Any) -> dict[str, Any]:
+    """``--preset``'s settings, then ``--set`` items and the dedicated options (``--seed``, ...) on top,
+    as one override mapping (applied after the robot's ``train:`` section)."""
     from stlctl.settings import parse_sets
 
     cli = parse_sets(sets or [])
     cli.update({k: v for k, v in options.items() if v is not None})
-    return cli
+    if preset is None:
+        return cli
+    from stlctl.loop.config import resolve
+    from stlctl.presets import load_preset, merged
+
+    p = load_preset(preset)
+    resolve(p.settings, f"{p.path}: settings")  # a bad key or value is named in the preset's file
+    return merged(p, cli)
 
 
 @app.command()
@@ -36,6 +44,7 @@ def train(
         help="Continue this run directory from its last finished step.")] = None,
     force: Annotated[bool, typer.Option(help="Replace an existing run directory.")] = False,
     sets: SetOpt = None,
+    preset: PresetOpt = None,
     tensorboard: Annotated[bool, typer.Option("--tensorboard", help="Also write the learning curves and each "
                                               "cycle's evaluation to RUN/tensorboard (extra [tb]).")] = False,
 ) -> None:
@@ -49,7 +58,8 @@ def train(
             from stlctl.api.resume import refuse_with_resume, resume_run
 
             refuse_with_resume(resume, SPEC=spec, **{"--robot": robot, "--run": run_dir, "--seed": seed,
-                                                     "--device": device, "--set": sets, "--force": force})
+                                                     "--device": device, "--set": sets, "--force": force,
+                                                     "--preset": preset})
             from stlctl.runlock import hold
 
             hold(resume)  # one writer per run directory (before anything is written)
@@ -57,7 +67,7 @@ def train(
         else:
             if spec is None or robot is None:
                 raise SettingsError("give a SPEC and --robot, or --resume RUN")
-            ctx = api.new_run(spec, robot, run_dir, _overrides(sets, seed=seed, cycles=cycles, device=device),
+            ctx = api.new_run(spec, robot, run_dir, _overrides(sets, preset, seed=seed, cycles=cycles, device=device),
                               force)
         out.print(f"run directory: [bold]{ctx.run.path}[/bold]")
         tb = None
@@ -89,6 +99,7 @@ def collect(
     run_dir: Annotated[Path | None, typer.Option("--run", help="Run directory to create or continue.")] = None,
     seed: Annotated[int | None, typer.Option(help="Seed of everything.")] = None,
     sets: SetOpt = None,
+    preset: PresetOpt = None,
 ) -> None:
     """Run the system: the initial random-control runs for a new run directory, or, for a run whose
     latest policy has no data yet, N_s runs of that policy through the filter."""
@@ -96,7 +107,7 @@ def collect(
         from stlctl.api import training as api
 
         with progress_bars() as prog:
-            ctx = api.open_or_new_run(spec, robot, run_dir, _overrides(sets, seed=seed), prog)
+            ctx = api.open_or_new_run(spec, robot, run_dir, _overrides(sets, preset, seed=seed), prog)
             from stlctl.runlock import hold
 
             hold(ctx.run.path)  # one writer per run directory
@@ -226,6 +237,7 @@ def report_cmd(
 def settings_cmd(
     robot: RobotOpt = None,
     sets: SetOpt = None,
+    preset: PresetOpt = None,
     changed: Annotated[bool, typer.Option("--changed", help="Only the settings that differ from the defaults.")]
     = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")] = False,
@@ -235,7 +247,7 @@ def settings_cmd(
     with boundary():
         from stlctl.api.training import settings_rows
 
-        rows = settings_rows(robot, _overrides(sets))
+        rows = settings_rows(robot, _overrides(sets, preset))
         if as_json:
             doc = [{"key": r.key, "value": r.value, "default": r.default, "help": r.help}
                    for r in rows if r.changed or not changed]
