@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from stlctl.resources import PACKAGED, _dirs, _index, _is_path
+from stlctl.resources import PACKAGED, _dirs, _index
 from stlctl.settings import SettingsError
 
 PACKAGED_PRESETS = PACKAGED / "presets"
@@ -50,7 +50,7 @@ def preset_index() -> dict[str, tuple[Path, str]]:
 
 def find_preset(name_or_path: str | os.PathLike) -> Path:
     text = str(name_or_path)
-    if _is_path(text, (".yaml", ".yml")):
+    if Path(text).suffix in (".yaml", ".yml") or Path(text).is_file():  # a folder named like a preset is not one
         if not Path(text).is_file():
             raise SettingsError(f"--preset {text}: no such file")
         return Path(text)
