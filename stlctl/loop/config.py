@@ -54,7 +54,8 @@ class ExploreConfig:
 class TrainConfig:
     """One training run: data collection, model, policy, filter, cycles, evaluation."""
 
-    seed: int = setting(0, "seed of everything (initial states, exploration, shuffles, masks, policy init)")
+    seed: int = setting(0, "seed of everything (initial states, exploration, shuffles, masks, policy init)",
+                         at_least(0))
     cycles: int = setting(5, "cycles of model -> policy -> collect -> evaluate; paper: 5 (Baxter), 4 (fleet)",
                           at_least(1))
     n_init_runs: int = setting(100, "N_0: random-control runs for the first data set; paper: 100 (Baxter)",

@@ -1725,6 +1725,72 @@
   - seed
   exit:
   - 2
+- id: train-seed-negative
+  argv:
+  - train
+  - traces_ok/p.stl
+  - --robot
+  - unicycle
+  - --run
+  - RUNS/new
+  - --set
+  - n_init_runs=3
+  - --set
+  - runs_per_cycle=2
+  - --set
+  - eval_episodes=2
+  - --set
+  - eval_workers=1
+  - --set
+  - model.hidden=[16]
+  - --set
+  - model.max_epochs=3
+  - --set
+  - policy.layers=1
+  - --set
+  - policy.width=8
+  - --set
+  - improve.n_rollouts=4
+  - --set
+  - improve.max_iterations=2
+  - --set
+  - improve.min_iterations=1
+  - --set
+  - improve.val_size=4
+  - --seed
+  - '-1'
+  expect:
+  - seed
+  exit:
+  - 1
+- id: train-preset-unknown
+  argv:
+  - train
+  - traces_ok/p.stl
+  - --robot
+  - unicycle
+  - --run
+  - RUNS/new
+  - --preset
+  - no_such_preset
+  expect:
+  - no_such_preset
+  exit:
+  - 1
+- id: train-preset-missing-file
+  argv:
+  - train
+  - traces_ok/p.stl
+  - --robot
+  - unicycle
+  - --run
+  - RUNS/new
+  - --preset
+  - missing.yaml
+  expect:
+  - missing.yaml
+  exit:
+  - 1
 - id: train-cycles-zero
   argv:
   - train

@@ -284,6 +284,9 @@ for opt, needle in [("cbf.solver_options=[[verbose,maybe]]", "cbf.solver_options
                     ("cbf.solver_options=3", "cbf.solver_options"), ("noequals", "noequals")]:
     case(f"train--set {opt}", ["train", "traces_ok/p.stl", "--robot", "unicycle", "--run", "RUNS/new", *([] if opt.startswith("cycles") else ["--cycles", "1"]), *TINY, "--set", opt], [needle])
 case("train-seed-text", ["train", "traces_ok/p.stl", "--robot", "unicycle", "--seed", "x"], ["seed"], exit=(2,))
+case("train-seed-negative", ["train", "traces_ok/p.stl", "--robot", "unicycle", "--run", "RUNS/new", *TINY, "--seed", "-1"], ["seed"])
+case("train-preset-unknown", ["train", "traces_ok/p.stl", "--robot", "unicycle", "--run", "RUNS/new", "--preset", "no_such_preset"], ["no_such_preset"])
+case("train-preset-missing-file", ["train", "traces_ok/p.stl", "--robot", "unicycle", "--run", "RUNS/new", "--preset", "missing.yaml"], ["missing.yaml"])
 case("train-cycles-zero", ["train", "traces_ok/p.stl", "--robot", "unicycle", "--run", "RUNS/new", *TINY, "--cycles", "0"], ["cycles"])
 case("train-resume-with-seed", ["train", "--resume", "RUN", "--seed", "3"], ["--seed"], run={"path": None, "content": None})
 case("eval-episodes-zero", ["eval", "RUN", "--episodes", "0"], ["episodes"], run={"path": None, "content": None})
