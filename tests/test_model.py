@@ -134,6 +134,11 @@ def test_non_finite_loss_raises_and_keeps_best_weights() -> None:
     assert issubclass(ModelDivergedError, UserError) and issubclass(TransitionsError, UserError)
     with pytest.raises(TransitionsError, match="too few"):
         train_model(model, Transitions(data.X[:3], data.U[:3], data.Xn[:3]), FAST)
+    # one transition left to fit has no spread to standardise by: refused, not a NaN "divergence"
+    n = FAST.min_val + 1
+    assert max(FAST.min_val, round(FAST.val_fraction * n)) == n - 1
+    with pytest.raises(TransitionsError, match="at least 2"):
+        train_model(model, Transitions(data.X[:n], data.U[:n], data.Xn[:n]), FAST)
 
 
 def test_seed_decides_the_split_when_no_generator_is_given() -> None:

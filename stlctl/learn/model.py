@@ -86,8 +86,9 @@ def train_model(model: DynamicsModel, data: Transitions, cfg: ModelConfig,
     if not all(bool(torch.isfinite(t).all()) for t in (X, U, Xn)):
         raise TransitionsError("transitions contain NaN or inf values")
     n_val = max(cfg.min_val, round(cfg.val_fraction * N))
-    if N - n_val < 1:
-        raise TransitionsError(f"{N} transitions are too few to hold out {n_val} for early stopping")
+    if N - n_val < 2:  # one transition has no spread: the standardisation would divide by NaN
+        raise TransitionsError(f"{N} transitions are too few to hold out {n_val} for early stopping and fit "
+                               "on at least 2")
     gen = generator if generator is not None else torch.Generator().manual_seed(seed)
     t0 = time.perf_counter()
     perm = torch.randperm(N, generator=gen)
@@ -96,7 +97,7 @@ def train_model(model: DynamicsModel, data: Transitions, cfg: ModelConfig,
         if val_mask.shape != (N,):
             raise ValueError(f"val_mask must have shape ({N},), got {tuple(val_mask.shape)}")
         held = int(val_mask.sum())
-        if held >= cfg.min_val and held < N:
+        if held >= cfg.min_val and N - held >= 2:
             side = val_mask.cpu()[perm]
             tr, va = perm[~side], perm[side]
             n_val = held
