@@ -168,3 +168,20 @@ def test_settings_lists_every_key_with_the_robots_values() -> None:
     assert every["model.lr"]["value"] == 0.01 and every["model.lr"]["help"].startswith("Adam learning rate")
     assert {"explore.amplitude", "cbf.n_z", "improve.n_rollouts", "eval_workers"} <= set(every)
     assert not {"model.seed", "model.n_samples", "improve.seed"} & set(every)
+
+
+def test_running_out_of_memory_is_reported_as_input_not_as_a_bug(monkeypatch) -> None:
+    # what torch's CPU allocator raises when a setting (here a policy 1e9 wide) asks for 64 GB
+    import stlctl.api.training as training
+
+    def fail(*args, **kwargs):
+        raise RuntimeError("[enforce fail at alloc_cpu.cpp:127] err == 0. DefaultCPUAllocator: can't allocate "
+                           "memory: you tried to allocate 64000000000 bytes. Error code 12")
+
+    monkeypatch.setattr(training, "settings_rows", fail)
+    r = runner.invoke(app, ["settings"])
+    assert r.exit_code == 1, r.output
+    assert "out of memory" in r.output and "policy.width" in r.output and "Traceback" not in r.output
+    monkeypatch.setattr(training, "settings_rows", lambda *a, **k: (_ for _ in ()).throw(RuntimeError("other")))
+    r = runner.invoke(app, ["settings"])
+    assert r.exit_code == 70 and "This is a bug" in r.output   # any other RuntimeError is still a bug

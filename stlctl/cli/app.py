@@ -117,6 +117,14 @@ def boundary(resume: Path | None = None) -> Iterator[None]:
         err.print(f"error:{where} {exc.strerror or exc}; finished steps are saved: free space (or make the disk "
                   f"writable), {again}", markup=False)
         raise typer.Exit(1) from None
+    except (MemoryError, RuntimeError) as exc:
+        if not _out_of_memory(exc):
+            _bug()
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        err.print(f"error: out of memory ({first[:160]}): the settings ask for more than this machine has; "
+                  "lower the sizes (policy.width, policy.layers, model.hidden, improve.n_rollouts, "
+                  "eval_workers) in a new run (or --force)", markup=False)
+        raise typer.Exit(1) from None
     except KeyboardInterrupt:
         where = f" with: stlctl train --resume {resume}" if resume else ""
         err.print(f"\ninterrupted; finished steps are saved, continue{where}", markup=False)
@@ -125,6 +133,13 @@ def boundary(resume: Path | None = None) -> Iterator[None]:
         _bug()
     finally:
         release_all()  # run-directory locks end with the command, also when it runs in-process
+
+
+def _out_of_memory(exc: BaseException) -> bool:
+    """A failed allocation (Python's MemoryError, torch's CPU allocator, CUDA out of memory): the
+    settings asked for more than the machine has, which is not a bug."""
+    text = str(exc)
+    return isinstance(exc, MemoryError) or "can't allocate memory" in text or "out of memory" in text.lower()
 
 
 def _bug() -> NoReturn:
