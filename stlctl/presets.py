@@ -3,7 +3,7 @@
 A preset file is a mapping with a ``description`` (one line, shown in listings) and ``settings``,
 nested like a descriptor's ``train:`` section::
 
-    description: 40 initial exploration runs instead of 100 (140 system runs instead of 180)
+    description: 40 initial exploration runs instead of 100 (120 system runs instead of 180)
     settings:
       n_init_runs: 40
 
@@ -11,9 +11,9 @@ Precedence when a run is made: defaults < the robot descriptor's ``train:`` sect
 ``--set`` and the dedicated options (``--seed``, ``--cycles``). The resolved values are what the
 run's ``config.yaml`` records, so a run made with a preset reloads and resumes without it.
 
-A *name* is looked up in ``./presets``, then each directory of ``$STLCTL_PRESETS``, then the
-packaged ones (``stlctl/resources/presets``); anything ending in ``.yaml``/``.yml`` or that exists
-is taken as a path.
+A *name* is looked up like a robot or spec name (:mod:`stlctl.resources`): ``./presets``, then
+each directory of ``$STLCTL_PRESETS``, then the packaged ones (``stlctl/resources/presets``);
+anything ending in ``.yaml``/``.yml``, or naming an existing file, is taken as a path.
 """
 
 from __future__ import annotations
@@ -23,10 +23,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from stlctl.resources import PACKAGED, _dirs, _index
+from stlctl.resources import PACKAGED_PRESETS, preset_index
 from stlctl.settings import SettingsError
 
-PACKAGED_PRESETS = PACKAGED / "presets"
+__all__ = ["PACKAGED_PRESETS", "Preset", "find_preset", "load_preset", "merged", "preset_index"]
 KNOWN_KEYS = ("description", "settings")
 
 
@@ -38,25 +38,17 @@ class Preset:
     settings: dict[str, Any]
 
 
-def preset_dirs() -> list[tuple[Path, str]]:
-    """Preset directories in lookup order: ``./presets``, ``$STLCTL_PRESETS``, packaged."""
-    return _dirs("presets", "STLCTL_PRESETS", PACKAGED_PRESETS)
-
-
-def preset_index() -> dict[str, tuple[Path, str]]:
-    """Every preset name -> ``(path, origin)``, first directory wins."""
-    return _index(preset_dirs(), "*.yaml", ".yaml")
-
-
 def find_preset(name_or_path: str | os.PathLike) -> Path:
+    """The file a preset name or path means; a SettingsError listing the known names if none."""
     text = str(name_or_path)
     if Path(text).suffix in (".yaml", ".yml") or Path(text).is_file():  # a folder named like a preset is not one
         if not Path(text).is_file():
             raise SettingsError(f"--preset {text}: no such file")
         return Path(text)
-    hit = preset_index().get(text)
+    index = preset_index()
+    hit = index.get(text)
     if hit is None:
-        known = ", ".join(sorted(preset_index())) or "none"
+        known = ", ".join(sorted(index)) or "none"
         raise SettingsError(f"--preset {text!r}: unknown preset (known: {known}; or give a path to a .yaml)")
     return hit[0]
 

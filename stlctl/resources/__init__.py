@@ -1,11 +1,12 @@
-"""Where robot descriptors and specs are found: the working directory, the user's dirs, the package.
+"""Where robot descriptors, specs and presets are found: the working directory, the user's dirs, the package.
 
-The descriptors (``robots/*.yaml``) and example specs (``specs/**/*.stl``) ship inside the package,
-so an installed wheel has them. A *name* is looked up in order, the first hit wins:
+The descriptors (``robots/*.yaml``), example specs (``specs/**/*.stl``) and presets
+(``presets/*.yaml``, see :mod:`stlctl.presets`) ship inside the package, so an installed wheel has
+them. A *name* is looked up in order, the first hit wins:
 
-1. ``./robots`` (``./specs``) in the current directory, a project's own files;
-2. each directory of ``$STLCTL_ROBOTS`` (``$STLCTL_SPECS``), colon-separated;
-3. the packaged ones (``stlctl/resources/robots``, ``stlctl/resources/specs``).
+1. ``./robots`` (``./specs``, ``./presets``) in the current directory, a project's own files;
+2. each directory of ``$STLCTL_ROBOTS`` (``$STLCTL_SPECS``, ``$STLCTL_PRESETS``), colon-separated;
+3. the packaged ones (``stlctl/resources/robots``, ``.../specs``, ``.../presets``).
 
 A *path* (anything with a suffix ``.yaml``/``.yml``/``.stl`` or that exists) is always taken as it
 is. Only the standard library here: every layer may import this module.
@@ -26,6 +27,7 @@ from pathlib import Path
 PACKAGED = Path(__file__).resolve().parent
 PACKAGED_ROBOTS = PACKAGED / "robots"
 PACKAGED_SPECS = PACKAGED / "specs"
+PACKAGED_PRESETS = PACKAGED / "presets"
 
 
 def _dirs(local: str, env: str, packaged: Path) -> list[tuple[Path, str]]:
@@ -52,6 +54,11 @@ def spec_dirs() -> list[tuple[Path, str]]:
     return _dirs("specs", "STLCTL_SPECS", PACKAGED_SPECS)
 
 
+def preset_dirs() -> list[tuple[Path, str]]:
+    """Preset directories in lookup order: ``./presets``, ``$STLCTL_PRESETS``, packaged."""
+    return _dirs("presets", "STLCTL_PRESETS", PACKAGED_PRESETS)
+
+
 def _index(dirs: list[tuple[Path, str]], pattern: str, suffix: str) -> dict[str, tuple[Path, str]]:
     found: dict[str, tuple[Path, str]] = {}
     for d, origin in dirs:
@@ -71,6 +78,11 @@ def robot_index() -> dict[str, tuple[Path, str]]:
 def spec_index() -> dict[str, tuple[Path, str]]:
     """Every spec name (``point_mass_reach``, ``examples/temperature``) -> ``(path, origin)``."""
     return _index(spec_dirs(), "**/*.stl", ".stl")
+
+
+def preset_index() -> dict[str, tuple[Path, str]]:
+    """Every preset name (``lean``) -> ``(path, origin)``, the union of :func:`preset_dirs`."""
+    return _index(preset_dirs(), "*.yaml", ".yaml")
 
 
 def _is_path(text: str, suffixes: tuple[str, ...]) -> bool:
