@@ -53,6 +53,8 @@ def monitor_traces(spec_path: Path, paths: list[Path], robot: RobotSpec | None =
             raise HorizonError(f"{tr.path}: {tr.length} samples, but the formula needs {spec.horizon + 1} "
                                f"(horizon {spec.horizon} steps)")
         signals = trace_signals(tr, robot, spec.signals)
+        if not signals:  # a formula that reads no signal (task = true): the engine takes B and T from one
+            signals = {"": torch.zeros(1, tr.length, 1, dtype=torch.float64)}
         with torch.no_grad():
             try:
                 value = float(rob(signals)[0])

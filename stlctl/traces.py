@@ -195,8 +195,10 @@ def spec_for_trace(spec_path: Path, trace: Trace, dt: float | None) -> Spec:
 
 def missing_component(trace: Trace, spec_text: str, dims: dict[str, int], spec_path: Path) -> None:
     """Raise a TraceError if the spec reads ``p.y`` / ``p[i]`` of a CSV vector that has no such column."""
+    from stlctl.spec.errors import normalize_newlines
+
     vectors = {m.group(1) for c in trace.columns if (m := _COMPONENT.match(c))}
-    lines = spec_text.splitlines()
+    lines = normalize_newlines(spec_text).split("\n")  # the parser's lines, for the same line:col
     for n, line in enumerate(lines, 1):
         code = line.split("#", 1)[0]
         for m in _READ.finditer(code):

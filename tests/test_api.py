@@ -111,6 +111,36 @@ def test_bad_spec_names_are_user_errors() -> None:
         stlctl.load_spec("nope")
 
 
+def test_wrong_kinds_of_arguments_are_clear_user_errors() -> None:
+    """Strings, ragged lists, None, complex or non-finite signals, and arguments of the wrong type are
+    UserErrors that say what was expected (not numpy's, torch's or pathlib's own exception)."""
+    spec = stlctl.load_spec("task = F[0, 3] (x >= 1)")
+    vec = stlctl.load_spec(REACH, signals={"p": 2})
+    bad_signals = [(spec, "abcd", "real numbers"), (spec, {"x": None}, "real numbers"),
+                   (spec, np.array([object()] * 4), "real numbers"), (vec, [[0, 0], [1]] * 3, "real numbers"),
+                   (spec, np.array([1j] * 4), "real"), (spec, np.array([0.0, np.nan, 1.0, 2.0]), "NaN"),
+                   (spec, torch.tensor([0.0, float("inf"), 1.0, 2.0]), "NaN or infinite"),
+                   (vec, [[0.0, 0.0, 0.0]] * 5, r"the array has 3 \(shape \(5, 3\)\)")]
+    for sp, sig, match in bad_signals:
+        with pytest.raises(stlctl.SignalShapeError, match=match):
+            sp.robustness(sig)
+    with pytest.raises(TypeError, match="nu and temperature must be numbers"):
+        spec.robustness(np.zeros(4), semantics="sound", nu="x")
+    for arg in (3, None, b"task = x >= 1"):
+        with pytest.raises(stlctl.UserError, match="load_spec: expected a path"):
+            stlctl.load_spec(arg)  # type: ignore[arg-type]
+        assert issubclass(type(pytest.raises(TypeError, stlctl.load_spec, arg).value), stlctl.UserError)
+    for signals in ({"p": "2"}, {"p": 0}, ["p"]):
+        with pytest.raises(stlctl.UserError, match="signals must map names to dimensions"):
+            stlctl.load_spec("task = p.x >= 1", signals=signals)  # type: ignore[arg-type]
+    assert stlctl.load_spec("task = p.x >= 1", signals={"p": np.int64(2)}).signals == {"p": 2}
+    with pytest.raises(stlctl.UserError, match="neither 'task' nor 'safety'"):
+        stlctl.load_spec("")                                # blank text, not the current directory
+    for bad in (stlctl.load_robot, lambda a: stlctl.load_spec("task = x >= 1", robot=a), stlctl.Controller.load):
+        with pytest.raises(stlctl.UserError, match="got int"):
+            bad(3)
+
+
 def test_import_stlctl_is_lazy() -> None:
     code = "import sys, stlctl; print('torch' in sys.modules, stlctl.__version__)"
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)

@@ -117,6 +117,34 @@ def test_cycle_choice_and_errors(run_dir: Path, tmp_path: Path) -> None:
     # exporting again into the same directory replaces the export
     export_run(run_dir, tmp_path / "again", cycle=1)
     export_run(run_dir, tmp_path / "again", cycle=1)
+    (tmp_path / "a_file").write_text("mine")  # --out naming a file, or a path through one: a message, not exit 70
+    for out in (tmp_path / "a_file", tmp_path / "a_file" / "sub"):
+        with pytest.raises(ExportError, match="not a directory|cannot create"):
+            export_run(run_dir, out)
+    assert (tmp_path / "a_file").read_text() == "mine"
+    with pytest.raises(stlctl.UserError, match="run_dir must be a str or Path"):
+        export_run(None, tmp_path / "y")  # type: ignore[arg-type]
+
+
+def test_controller_arguments_of_the_wrong_kind(run_dir: Path) -> None:
+    """Controller.load / act / reset with a wrong argument: a UserError saying what was expected."""
+    for cycle in ("1", 1.5, True):
+        with pytest.raises(stlctl.UserError, match="cycle must be an int or None"):
+            stlctl.Controller.load(run_dir, cycle)  # type: ignore[arg-type]
+    ctrl = stlctl.Controller.load(run_dir)
+    for seed in ("a", -1, None):
+        with pytest.raises(stlctl.UserError, match="seed must be an int >= 0"):
+            ctrl.reset(seed)  # type: ignore[arg-type]
+    ctrl.reset()
+    for x in ("abc", {"a": 1}, None, [0.0] * (ctrl.n_state + 1)):
+        with pytest.raises(stlctl.UserError, match=f"expected a (finite )?state of {ctrl.n_state} numbers"):
+            ctrl.act(x)
+    import torch
+
+    x = np.linspace(-0.5, 0.5, ctrl.n_state)
+    u_grad = ctrl.act(torch.tensor(x, requires_grad=True))  # a tensor that requires grad is a state too
+    ctrl.reset()
+    np.testing.assert_array_equal(u_grad, ctrl.act(x))
 
 
 def test_export_command(run_dir: Path, tmp_path: Path) -> None:

@@ -16,12 +16,13 @@ active at ``t + 1`` (the spec's windows count from the reset).
 
 from __future__ import annotations
 
+from numbers import Integral
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from stlctl.errors import UserError
+from stlctl.api.spec_api import ArgumentTypeError, SignalShapeError
 
 __all__ = ["Controller", "load_robot"]
 
@@ -30,6 +31,8 @@ def load_robot(name_or_path: str | Path) -> Any:
     """A robot descriptor by name (./robots, $STLCTL_ROBOTS, packaged) or path -> ``RobotSpec``."""
     from stlctl.robots.descriptor import load_robot as _load
 
+    if not isinstance(name_or_path, str | Path):
+        raise ArgumentTypeError(f"load_robot: expected a name or a path, got {type(name_or_path).__name__}")
     return _load(name_or_path)
 
 
@@ -50,6 +53,10 @@ class Controller:
         from stlctl.loop.context import RunContext
         from stlctl.loop.controller import SafeController
 
+        if not isinstance(run_dir, str | Path):
+            raise ArgumentTypeError(f"Controller.load: run_dir must be a str or Path, got {type(run_dir).__name__}")
+        if cycle is not None and (not isinstance(cycle, Integral) or isinstance(cycle, bool)):
+            raise ArgumentTypeError(f"Controller.load: cycle must be an int or None, got {cycle!r}")
         ctx = RunContext.open(Path(run_dir))
         k = ctx.trained_cycle(cycle)
         inner = SafeController.for_cycle(ctx, k, filtered=bool(ctx.spec.barriers))
@@ -83,13 +90,20 @@ class Controller:
 
     def reset(self, seed: int = 0) -> None:
         """Start a new run: zero the policy's memory, ``t = 0``, restart the filter's random masks."""
-        self.inner.reset(seed)
+        if not isinstance(seed, Integral) or isinstance(seed, bool) or seed < 0:
+            raise ArgumentTypeError(f"reset: seed must be an int >= 0, got {seed!r}")
+        self.inner.reset(int(seed))
 
     def act(self, x: Any, filter: bool = True) -> np.ndarray:  # noqa: A002 - the documented keyword
         """The control for state ``x (n,)`` at the current step; then ``t`` advances."""
-        x = np.asarray(x, dtype=np.float64).reshape(-1)
+        if hasattr(x, "detach"):  # a torch tensor, perhaps one that requires grad
+            x = x.detach().cpu().numpy()
+        try:
+            x = np.asarray(x if x is not None else "", dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError):
+            raise SignalShapeError(f"act: expected a state of {self.n_state} numbers, got {x!r:.80}") from None
         if x.shape != (self.n_state,) or not np.isfinite(x).all():
-            raise UserError(f"act: expected a finite state of {self.n_state} numbers, got {x.tolist()}")
+            raise SignalShapeError(f"act: expected a finite state of {self.n_state} numbers, got {x.tolist()}")
         u = np.asarray(self.inner.act(x, filter=filter), dtype=np.float64)
         info = self.inner.last_info
         info["modified"] = bool(info.get("filter", {}).get("modified", False))

@@ -24,9 +24,12 @@ from stlctl.spec import ast
 TRUE_VALUE = 1e6
 
 
-def robustness(formula: ast.Formula, signals: dict[str, np.ndarray], strict_until: bool = False) -> float:
-    """``rho(formula, 0)`` on one trace; ``signals[name]`` is ``(T+1,)`` or ``(T+1, d)``."""
-    return float(_Eval(signals, strict_until).ev(formula)[0])
+def robustness(formula: ast.Formula, signals: dict[str, np.ndarray], strict_until: bool = False,
+               length: int | None = None) -> float:
+    """``rho(formula, 0)`` on one trace; ``signals[name]`` is ``(T+1,)`` or ``(T+1, d)``.
+
+    ``length`` (T+1) is needed only when the formula reads no signal (``task = true``)."""
+    return float(_Eval(signals, strict_until, length).ev(formula)[0])
 
 
 def trace(formula: ast.Formula, signals: dict[str, np.ndarray], strict_until: bool = False) -> np.ndarray:
@@ -35,10 +38,10 @@ def trace(formula: ast.Formula, signals: dict[str, np.ndarray], strict_until: bo
 
 
 class _Eval:
-    def __init__(self, signals: dict[str, np.ndarray], strict_until: bool) -> None:
+    def __init__(self, signals: dict[str, np.ndarray], strict_until: bool, length: int | None = None) -> None:
         self.sig = {k: np.asarray(v, dtype=np.float64) for k, v in signals.items()}
         self.sig = {k: (v[:, 0] if v.ndim == 2 and v.shape[1] == 1 else v) for k, v in self.sig.items()}
-        self.T1 = next(iter(self.sig.values())).shape[0] if self.sig else 1
+        self.T1 = next(iter(self.sig.values())).shape[0] if self.sig else (length or 1)
         self.strict = strict_until
 
     # ------------------------------------------------------------ expressions

@@ -59,7 +59,7 @@ def fast_monitor(spec_path: Path, paths: list[Path], dt: float | None = None,
                              f"(horizon {spec.horizon} steps)")
         sig = signal_arrays(tr, {n: dims[n] for n in spec.signals})
         with np.errstate(all="ignore"):  # overflow to inf is a value (null in JSON); NaN is refused below
-            rho = fastmon.robustness(spec.formula, sig, strict_until)
+            rho = fastmon.robustness(spec.formula, sig, strict_until, tr.length)
         if np.isnan(rho):
             raise TraceError(f"{tr.path}: the robustness is undefined (NaN) on this trace: an operation of the "
                              "spec, such as 0/0 or a negative number to a fractional power, has no value here")

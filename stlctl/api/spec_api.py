@@ -25,6 +25,7 @@ array([0.5, 2. ])
 from __future__ import annotations
 
 from collections.abc import Mapping
+from numbers import Integral, Real
 from pathlib import Path
 from typing import Any
 
@@ -32,15 +33,43 @@ import numpy as np
 
 from stlctl.errors import UserError
 
-__all__ = ["Spec", "load_spec", "SignalShapeError"]
+__all__ = ["Spec", "load_spec", "SignalShapeError", "ArgumentTypeError"]
 
 
 class SignalShapeError(UserError, ValueError):
     """Signals given to :meth:`Spec.robustness` do not fit the spec (names, shapes, kinds)."""
 
 
+class ArgumentTypeError(UserError, TypeError):
+    """An API function was given an argument of the wrong type (``load_spec(3)``)."""
+
+
+def _as_tensor(name: str, value: Any) -> Any:
+    """A signal given as numpy, a list or a torch tensor -> a float torch tensor of finite numbers."""
+    import torch
+
+    if isinstance(value, torch.Tensor):
+        x = value
+    else:
+        try:  # strings, ragged lists and objects are not numbers: say so, not numpy's own words
+            arr = np.asarray(value)
+            if value is None or arr.dtype.kind not in "biufO":
+                raise TypeError(f"dtype {arr.dtype}")
+            x = torch.as_tensor(arr.astype(np.float64))
+        except (TypeError, ValueError) as exc:
+            raise SignalShapeError(f"signal {name!r}: expected an array of real numbers, got "
+                                   f"{type(value).__name__} ({exc})") from None
+    if x.is_complex():
+        raise SignalShapeError(f"signal {name!r}: expected real numbers, got {x.dtype}")
+    if not x.is_floating_point():
+        x = x.double()
+    if not bool(torch.isfinite(x.detach()).all()):  # NaN in, NaN out would pass for a verdict
+        raise SignalShapeError(f"signal {name!r} holds NaN or infinite values")
+    return x
+
+
 def _looks_like_text(s: str) -> bool:
-    return "\n" in s or "=" in s
+    return "\n" in s or "=" in s or not s.strip()  # blank text: the parser says what a spec needs
 
 
 class Spec:
@@ -113,6 +142,8 @@ class Spec:
 
     # ------------------------------------------------------------ helpers
     def _module(self, semantics: str, strict_until: bool, nu: float, temperature: float) -> Any:
+        if not all(isinstance(v, Real) and not isinstance(v, bool) for v in (nu, temperature)):
+            raise ArgumentTypeError(f"nu and temperature must be numbers, got {nu!r} and {temperature!r}")
         key = (semantics, bool(strict_until), float(nu), float(temperature))
         if key not in self._compiled:
             from stlctl.spec.robustness import compile_formula
@@ -143,9 +174,8 @@ class Spec:
         is_torch = kinds.pop() if kinds else False
         out, unbatched = {}, set()
         for n, d in dims.items():
-            x = signals[n] if is_torch else torch.as_tensor(np.asarray(signals[n], dtype=np.float64))
-            if not x.is_floating_point():
-                x = x.double()
+            x = _as_tensor(n, signals[n])
+            shape = tuple(x.shape)
             if x.ndim == 1 and d == 1:
                 x = x[None, :, None]
                 unbatched.add(True)
@@ -159,7 +189,7 @@ class Spec:
                                        f"got {tuple(x.shape)}")
             if x.shape[-1] != d:
                 raise SignalShapeError(f"signal {n!r} has {d} component(s) in the spec, the array has "
-                                       f"{x.shape[-1]} (shape {tuple(signals[n].shape)})")
+                                       f"{x.shape[-1]} (shape {shape})")
             out[n] = x
         if len(unbatched) > 1:
             raise SignalShapeError("some signals are batched (B, T, d) and some are not: give one form")
@@ -170,7 +200,7 @@ class Spec:
         import torch
 
         is_torch = isinstance(states, torch.Tensor)
-        x = states if is_torch else torch.as_tensor(np.asarray(states, dtype=np.float64))
+        x = _as_tensor(f"{self.robot.name} states", states)
         n = self.robot.n_state
         if x.ndim not in (2, 3) or x.shape[-1] != n:
             raise SignalShapeError(f"robot {self.robot.name} states: expected (T, {n}) or (B, T, {n}), "
@@ -218,6 +248,14 @@ def load_spec(path_or_text: str | Path, robot: Any = None, dt: float | None = No
     from stlctl.resources import find_spec
     from stlctl.spec import SpecError, parse_spec
 
+    if not isinstance(path_or_text, str | Path):
+        raise ArgumentTypeError(f"load_spec: expected a path, a spec's name or spec text (str or Path), got "
+                                f"{type(path_or_text).__name__}")
+    if signals is not None and not (isinstance(signals, Mapping) and all(
+            isinstance(k, str) and isinstance(v, Integral) and not isinstance(v, bool) and v >= 1
+            for k, v in signals.items())):
+        raise ArgumentTypeError(f"load_spec: signals must map names to dimensions >= 1 ({{'p': 2}}), got {signals!r}")
+    signals = None if signals is None else {k: int(v) for k, v in signals.items()}
     rob = _robot(robot)
     if rob is not None:
         signals = rob.signal_dims() if signals is None else signals
@@ -239,6 +277,8 @@ def load_spec(path_or_text: str | Path, robot: Any = None, dt: float | None = No
 def _robot(robot: Any) -> Any:
     if robot is None or hasattr(robot, "signal_dims"):
         return robot
+    if not isinstance(robot, str | Path):
+        raise ArgumentTypeError(f"robot: expected a name, a descriptor path or a robot, got {type(robot).__name__}")
     from stlctl.robots.descriptor import load_robot
 
     return load_robot(robot)

@@ -192,6 +192,8 @@ def _filter_arrays(filt: Any, robot: Any) -> tuple[dict[str, np.ndarray], dict[s
 def export_controller(ctrl: Any, out: str | Path, provenance: dict[str, Any] | None = None) -> Path:
     """Write ``ctrl`` (a :class:`stlctl.Controller`) to directory ``out``; returns ``out``."""
     out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ExportError(f"{out} exists and is not a directory: choose an empty or new directory")
     if out.exists() and any(out.iterdir()) and not (out / "controller.json").exists():
         raise ExportError(f"{out} exists and is not an exported controller: choose an empty or new directory")
     robot = ctrl.robot
@@ -210,7 +212,10 @@ def export_controller(ctrl: Any, out: str | Path, provenance: dict[str, Any] | N
         zf, meta["filter"] = _filter_arrays(ctrl.filter, robot)
         z.update(zm)
         z.update(zf)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError, PermissionError) as exc:  # a file on the way, not a full disk
+        raise ExportError(f"cannot create {out}: {exc.strerror or exc}") from None
     np.savez(out / "controller.npz", **z)
     (out / "controller.json").write_text(strict_json(meta, indent=2) + "\n")
     (out / RUNTIME).write_text(runtime_source())

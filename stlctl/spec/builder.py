@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from lark import Token, v_args
+from lark import Token, Tree, v_args
 
 from stlctl.spec import values as V
 from stlctl.spec.ast import (
@@ -77,7 +77,16 @@ class Builder(TermRules):
         super().__init__(visit_tokens=False)
         self.signals, self.dt, self.signal_origin = signals, dt, signal_origin
         self.env: dict[str, tuple[str, Any, Pos]] = {}
+        self.defined_at: dict[str, Pos] = {}  # every const/region/let name of the file: its first definition
         self.out = ParsedSpec()
+
+    def transform(self, tree: Tree) -> Any:
+        # Names defined anywhere in the file, so that a use above its definition (or inside it) is
+        # reported as such instead of as an unknown name or, without a robot, a new free signal.
+        for st in tree.children:
+            if isinstance(st, Tree) and st.data in ("const_def", "region_def", "let_def"):
+                self.defined_at.setdefault(str(st.children[0]), tpos(st.children[0]))
+        return super().transform(tree)
 
     # ------------------------------------------------------------ statements
     def _define(self, tok: Token, kind: str, value: Any) -> None:
@@ -194,11 +203,11 @@ class Builder(TermRules):
                 raise UnitError("an interval in seconds needs the control period dt", vpos,
                                 "pass --robot NAME (its dt) or --dt SECONDS, or write the bound in steps")
             steps = v.seconds / self.dt
-            if abs(steps - round(steps)) > STEP_TOL * max(1.0, abs(steps)):
-                raise IntervalError(f"{v.seconds:g} s is {steps:.4g} steps at dt = {fmt_dt(self.dt)} s, not a whole "
-                                    "number", vpos, f"use a multiple of {fmt_dt(self.dt)} s")
-            if not math.isfinite(steps):
+            if not math.isfinite(steps):  # before round(), which cannot take inf
                 raise IntervalError(f"{v.seconds:g} s is not a finite number of steps at dt = {self.dt:g} s", vpos)
+            if abs(steps - round(steps)) > STEP_TOL * max(1.0, abs(steps)):  # 8 digits: 6.99999, not 7
+                raise IntervalError(f"{v.seconds:g} s is {steps:.8g} steps at dt = {fmt_dt(self.dt)} s, not a whole "
+                                    "number", vpos, f"use a multiple of {fmt_dt(self.dt)} s")
             n = round(steps)
         elif isinstance(v, Num):
             if v.value != math.floor(v.value):
@@ -211,7 +220,8 @@ class Builder(TermRules):
         if n < 0:
             raise IntervalError(f"interval bound {n} is negative", vpos, "intervals count forward from now")
         if n > MAX_BOUND:
-            raise IntervalError(f"interval bound {n:.4g} steps exceeds the limit of {MAX_BOUND:.0e} steps", vpos)
+            shown = f"{n:,}" if n < 10**15 else f"{n:.3g}"  # 1,000,000,001 is not shown as the limit itself
+            raise IntervalError(f"interval bound {shown} steps exceeds the limit of {MAX_BOUND:,} steps", vpos)
         return n
 
     def compare(self, meta: Any, ch: list[Any]) -> Formula:

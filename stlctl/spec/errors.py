@@ -12,6 +12,13 @@ from stlctl.errors import UserError
 from stlctl.spec.ast import NOPOS, Pos
 
 
+def normalize_newlines(text: str) -> str:
+    """CRLF and a lone CR (old Mac files) -> LF. The parser counts lines by LF alone, so the lines a
+    caret is drawn under must be cut the same way (``str.splitlines`` also cuts at form feeds,
+    U+2028 and others, which may sit in a comment)."""
+    return text.replace("\r\n", "\n").replace("\r", "\n")
+
+
 @dataclass
 class Source:
     """The text of a spec and the name to show for it."""
@@ -20,7 +27,7 @@ class Source:
     name: str = "<spec>"
 
     def line(self, n: int) -> str:
-        lines = self.text.splitlines()
+        lines = normalize_newlines(self.text).split("\n")
         return lines[n - 1] if 1 <= n <= len(lines) else ""
 
 
@@ -54,7 +61,9 @@ class SpecError(UserError):
                 width = self.pos.end_col - self.pos.col
             width = max(1, min(width, len(text) - self.pos.col + 1))
             pad = " " * len(num)
-            out += [f"{pad} |", f"{num} | {text}", f"{pad} | " + " " * (self.pos.col - 1) + "^" * width]
+            # keep the line's tabs in the caret's indent, so the caret lines up at any tab width
+            indent = "".join("\t" if ch == "\t" else " " for ch in text[: self.pos.col - 1])
+            out += [f"{pad} |", f"{num} | {text}", f"{pad} | " + indent + "^" * width]
         if self.hint:
             out.append(f"  = help: {self.hint}")
         return "\n".join(out)

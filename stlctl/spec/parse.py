@@ -18,7 +18,7 @@ from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput
 
 from stlctl.spec.ast import Pos
 from stlctl.spec.builder import Builder, ParsedSpec, fmt_dt
-from stlctl.spec.errors import Source, SpecError, SpecSyntaxError
+from stlctl.spec.errors import Source, SpecError, SpecSyntaxError, normalize_newlines
 from stlctl.spec.terms import mpos, tpos
 
 __all__ = ["MAX_SPEC_CHARS", "ParsedSpec", "fmt_dt", "parse_text"]
@@ -49,6 +49,7 @@ def parse_text(text: str, name: str = "<spec>", signals: dict[str, int] | None =
 
     ``signal_origin`` names where the signals come from, for the hint of an unknown name.
     """
+    text = normalize_newlines(text)  # a file with CR-only line ends has lines too
     source = Source(text, name)
     if len(text) > MAX_SPEC_CHARS:
         raise SpecError(f"the spec is {len(text):,} characters long; stlctl reads specs of at most "
@@ -71,7 +72,7 @@ def parse_text(text: str, name: str = "<spec>", signals: dict[str, int] | None =
 
 
 def _end_pos(text: str) -> Pos:
-    lines = text.rstrip().splitlines() or [""]
+    lines = text.rstrip().split("\n") or [""]
     n = len(lines)
     return Pos(n, len(lines[-1]) + 1, n, len(lines[-1]) + 2)
 

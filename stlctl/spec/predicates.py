@@ -213,9 +213,8 @@ def _call(e: ast.Call, args: list[_C], consts: list[Const]) -> _C:
         impl, shape = (lambda u, v: (u * v).sum(-1)), 0
     elif fn_name in ("min", "max"):
         red = torch.amin if fn_name == "min" else torch.amax
-        if len(args) == 1:
-            need(shapes[0] > 0, "of one argument needs a vector")
-            impl = lambda v: red(v, dim=-1)  # noqa: E731
+        if len(args) == 1:  # min(v): v's smallest component; min(x) of a scalar is x (as the builder folds it)
+            impl = (lambda v: red(v, dim=-1)) if shapes[0] else (lambda v: v)  # noqa: E731
         else:
             need(all(s == 0 for s in shapes), "of several arguments needs scalars")
             impl = lambda *xs: red(torch.stack(torch.broadcast_tensors(*xs), -1), dim=-1)  # noqa: E731

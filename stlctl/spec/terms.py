@@ -52,6 +52,7 @@ class TermRules(Transformer_NonRecursive):
     """
 
     env: dict[str, tuple[str, Any, Pos]]
+    defined_at: dict[str, Pos]
     signals: dict[str, int] | None
     signal_origin: str
     out: Any
@@ -113,6 +114,12 @@ class TermRules(Transformer_NonRecursive):
             return self.env[name][1]
         if self.signals is not None and name in self.signals:
             return Signal(name, self.signals[name], pos=pos)
+        later = self.defined_at.get(name)
+        if later is not None:
+            inside = (later.line, later.col) < (pos.line, pos.col)
+            where = "inside its own definition" if inside else "before its definition"
+            raise UnknownNameError(f"{name!r} is used {where} (line {later.line})", pos,
+                                   "a name can be used only after its definition: statements are read in order")
         if name.lower() in NON_FINITE_NAMES:
             raise SpecError(f"{name!r} is not a value a spec may use: every number must be finite", pos,
                             "write a finite bound, or leave the comparison out")

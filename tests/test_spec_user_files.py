@@ -1,0 +1,98 @@
+"""Spec files as users write them: names used before their definition, line ends other than LF,
+tabs under the caret, formulas that read no signal, ``min`` of one scalar (found by QA probes)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from typer.testing import CliRunner
+
+from stlctl.api import fastmon
+from stlctl.cli import app
+from stlctl.spec import parse_spec
+from stlctl.spec.errors import IntervalError, SpecError, UnknownNameError
+from stlctl.spec.robustness import compile_formula
+
+runner = CliRunner()
+
+
+@pytest.mark.parametrize("text,signals,where,needle", [
+    # without a robot the name used to become a free signal, read from a CSV column 'a'
+    ("task = F[0, 3] (x >= a)\nconst a = 1", None, (1, 22), "'a' is used before its definition (line 2)"),
+    ("task = F[0, 3] (x >= a)\nconst a = 1", {"x": 1}, (1, 22), "before its definition (line 2)"),
+    ("task = F[0, 3] (p in r)\nregion r = box([0, 0], [1, 1])", {"p": 2}, (1, 22), "'r' is used before"),
+    ("let a = a and x >= 0\ntask = a", None, (1, 9), "'a' is used inside its own definition (line 1)"),
+    ("let a = b\nlet b = a\ntask = a", None, (1, 9), "'b' is used before its definition (line 2)"),
+])
+def test_a_name_used_before_its_definition_says_so(text: str, signals, where, needle: str) -> None:  # noqa: ANN001
+    with pytest.raises(UnknownNameError) as info:
+        parse_spec(text, "t.stl", signals)
+    assert needle in info.value.message
+    assert (info.value.pos.line, info.value.pos.col) == where
+
+
+def test_a_name_defined_twice_is_still_read_from_its_first_definition() -> None:
+    with pytest.raises(SpecError, match="already defined"):  # not "used before its definition"
+        parse_spec("const a = 1\ntask = x > a\nconst a = 2", "t.stl")
+
+
+@pytest.mark.parametrize("newline", ["\r", "\r\n"])
+def test_cr_line_ends_give_real_lines(newline: str) -> None:
+    text = newline.join(["const a = 1", "const b = 2", "task = F[0, 3] x >= q(1)", ""])
+    with pytest.raises(UnknownNameError) as info:
+        parse_spec(text, "t.stl")
+    assert (info.value.pos.line, info.value.pos.col) == (3, 21)  # a CR-only file was all "line 1"
+    assert "3 | task = F[0, 3] x >= q(1)\n" in info.value.render()
+
+
+@pytest.mark.parametrize("odd", ["\f", "\v", "\u2028", "\x85"])
+def test_a_line_break_that_the_parser_ignores_does_not_shift_the_shown_line(odd: str) -> None:
+    text = f"# a{odd}comment\nconst b = 2\ntask = F[0, 3] x >= q(1)\n"
+    with pytest.raises(UnknownNameError) as info:
+        parse_spec(text, "t.stl")
+    assert "3 | task = F[0, 3] x >= q(1)\n" in info.value.render()  # was "3 | const b = 2"
+
+
+def test_the_caret_lines_up_under_tabs() -> None:
+    with pytest.raises(UnknownNameError) as info:
+        parse_spec("\ttask = F[0, 3]\tx >= q(1)", "t.stl")
+    caret = info.value.render().splitlines()[3]
+    assert caret == "  | \t" + " " * 14 + "\t" + " " * 5 + "^"
+
+
+def test_seconds_beyond_any_step_count_are_an_interval_error() -> None:
+    with pytest.raises(IntervalError, match="not a finite number of steps"):  # was an OverflowError message
+        parse_spec("task = F[0, 1e300s] x > 0", "t.stl", dt=1e-10)
+    with pytest.raises(IntervalError, match="is 6.99999 steps"):  # was "is 7 steps ..., not a whole number"
+        parse_spec("task = F[0, 2.33333s] x > 0", "t.stl", dt=1 / 3)
+    with pytest.raises(IntervalError, match="1,000,000,001 steps exceeds the limit of 1,000,000,000"):
+        parse_spec("task = F[0, 1e9 + 1] x > 0", "t.stl")
+
+
+@pytest.mark.parametrize("semantics", ["classical", "sound", "lse"])
+@pytest.mark.parametrize("task,want", [("true", 1e6), ("false", -1e6), ("F[0, 3] true", 1e6),
+                                       ("G[0, 2] (1 > 2)", -1e6)])
+def test_monitor_a_formula_that_reads_no_signal(tmp_path: Path, semantics: str, task: str, want: float) -> None:
+    spec = tmp_path / "s.stl"
+    spec.write_text(f"task = {task}\n")
+    csv = tmp_path / "x.csv"
+    csv.write_text("x\n1\n2\n3\n4\n")
+    r = runner.invoke(app, ["monitor", str(spec), str(csv), "--json", "--semantics", semantics])
+    assert r.exit_code == 0, r.output  # was a traceback (exit 70): no signal to take the length from
+    assert json.loads(r.output)[0]["robustness"] == pytest.approx(want)
+
+
+def test_min_and_max_of_one_scalar_are_that_scalar() -> None:
+    x = np.array([3.0, 2.0, 5.0])
+    for fn in ("min", "max"):
+        f = parse_spec(f"task = G[0, 2] ({fn}(x) >= 1.5)", "t.stl").formula
+        assert fastmon.robustness(f, {"x": x}) == pytest.approx(0.5)
+        for sem in ("classical", "sound", "lse"):  # the torch engine refused what the builder accepts
+            sig = {"x": torch.as_tensor(x)[None, :, None]}
+            want = 0.5 if sem == "classical" else None
+            got = compile_formula(f, sem)(sig).item()
+            assert got == pytest.approx(want) if want is not None else got > 0
