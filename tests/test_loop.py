@@ -84,7 +84,10 @@ def test_train_small_run_writes_a_complete_run_directory(tmp_path: Path) -> None
     ctx = make_ctx(tmp_path / "run")
     ran = advance(ctx)
     run = ctx.run
-    assert run.state()["done"] == [s.name for s in plan(2)] == [s.name for s in ran] and not pending(ctx)
+    done = run.state()["done"]
+    # every planned step once; with eval_overlap, eval:1 is marked after cycle 2's model and policy
+    assert sorted(done) == sorted(s.name for s in plan(2)) and done == [s.name for s in ran] and not pending(ctx)
+    assert done.index("eval:1") > done.index("collect:1")
     data = RunData.read(run)
     assert len(data.runs) == 6 + 2 and len(data.of("collect", 1)) == 2
     assert not data.of("collect", 2)  # the last cycle collects nothing: no model would use it

@@ -47,7 +47,7 @@ class PlainProgress:
         self.close()
         t = {"label": label, "total": total, "done": 0, "last": self.clock(), "status": ""}
         self._open.append(t)
-        self._line(f"{label}: start" + (f" ({total} steps)" if total else ""))
+        self._line(f"{label}: start" + (f" ({total} steps)" if total and total > 1 else ""))
 
         def advance(n: int = 1, status: str | None = None) -> None:
             t["done"] += n

@@ -69,6 +69,9 @@ class TrainConfig:
     eval_workers: int = setting(0, "processes for evaluation episodes (0 = min(episodes, usable CPUs, 4); 1 = in "
                                    "this process); results do not depend on it: each episode is reseeded from "
                                    "(seed, index, mode)", at_least(0))
+    eval_overlap: bool = setting(True, "evaluate cycle k in a background process (one episode worker) while "
+                                 "cycle k + 1 trains, on a CPU run with 2+ cores; the last cycle's evaluation "
+                                 "runs in the foreground; results are the same either way")
     emergency_stop: bool = setting(True, "end a run when any active safety barrier is <= 0 on the real state")
     device: str = setting("cpu", "torch device for model and policy training: cpu or cuda", one_of("cpu", "cuda"))
     explore: ExploreConfig = section(ExploreConfig, "first-data exploration")

@@ -59,7 +59,7 @@ _PARENT_ENDS: list[Connection] = []  # the parent's read ends so far: each child
 _PARENT_PID = 0  # the evaluating process, for its workers' watchdog
 
 
-def _die_with_parent(parent: int) -> None:
+def die_with_parent(parent: int) -> None:
     """Make this worker exit when the parent dies, even by ``kill -9`` (no orphan blocks on a pipe).
 
     Linux: ``prctl(PR_SET_PDEATHSIG, SIGKILL)``; everywhere: a watchdog thread polling the parent
@@ -147,7 +147,7 @@ def _worker(lo: int, hi: int, conn: Connection) -> None:
     torch.set_num_threads(1)  # one process per core; torch's own threads would fight the others
     for end in _PARENT_ENDS:  # copies of the parent's read ends (ours and earlier siblings'): were they
         end.close()  # left open, a dead parent would not break our pipe and a full one would block forever
-    _die_with_parent(_PARENT_PID)
+    die_with_parent(_PARENT_PID)
     code = 1
     try:
         job = _JOB

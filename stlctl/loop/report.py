@@ -37,6 +37,9 @@ def table_markdown(rows: list[CycleEval]) -> str:
     return "\n".join(lines)
 
 
+BESIDE = "eval beside training"  # the timings key of background evaluation's overlapped seconds
+
+
 def write_report(run: RunDir, title: str, timings: dict[str, float] | None = None) -> Path:
     rows = cycle_rows(run)
     parts = [f"# {title}", "", "Evaluation after each cycle on random initial states (classical robustness).", "",
@@ -53,7 +56,10 @@ def write_report(run: RunDir, title: str, timings: dict[str, float] | None = Non
                   f"{last.filter_ms_p99:.3f} ms p99; infeasible filter steps "
                   f"{last.infeasible_steps}.", ""]
     if timings:
-        parts += ["Wall time per phase: " + ", ".join(f"{k} {v:.1f} s" for k, v in timings.items()), ""]
+        beside = timings.get(BESIDE, 0.0)  # background evaluation that ran while the next cycle trained
+        shown = [f"{k} {v:.1f} s" + (f" ({beside:.1f} s of it beside training)" if k == "eval" and beside else "")
+                 for k, v in timings.items() if k != BESIDE]
+        parts += ["Wall time per phase: " + ", ".join(shown), ""]
     plots = sorted(run.plots.glob("*.png"))
     parts += [f"![{p.stem}](plots/{p.name})" for p in plots]
     path = run.path / "report.md"
@@ -92,11 +98,15 @@ def spread_markdown(runs: list[list[CycleEval]]) -> str:
 def phase_line(run: RunDir) -> str:
     """Wall time per phase (from metrics.jsonl) and the last cycle's per-step latencies."""
     secs: dict[str, float] = {}
+    beside = 0.0  # seconds of background evaluation that ran beside training: not added to the total
     for m in run.metrics():
         if m.get("event") == "step":
             secs[m["step"]] = secs.get(m["step"], 0.0) + float(m["seconds"])
-    total = sum(secs.values())
-    text = "wall time: " + ", ".join(f"{k} {v:.0f} s" for k, v in secs.items()) + f"; total {total / 60:.1f} min"
+            beside += float(m.get("overlapped") or 0.0)
+    total = sum(secs.values()) - beside
+    parts = [f"{k} {v:.0f} s" + (f" ({beside:.0f} s of it beside training)" if k == "eval" and beside >= 0.5 else "")
+             for k, v in secs.items()]
+    text = "wall time: " + ", ".join(parts) + f"; total {total / 60:.1f} min"
     rows = cycle_rows(run)
     if rows and "cbf" in rows[-1].modes:
         c = rows[-1].modes["cbf"]

@@ -188,22 +188,26 @@ def evaluate_cycle(ctx: RunContext, k: int, episodes: int | None = None) -> tupl
     def make_agent(mode: str) -> SafeController:
         return SafeController(PolicyNominal(policy), cycle_filter(ctx, model, k) if mode == "cbf" else None, k)
 
+    # the data cycle k's policy was trained on and collected: no later cycle's runs (which a
+    # background evaluation may see appear meanwhile, or a re-evaluation find on disk)
+    data = [r for r in RunData.read(ctx.run).runs if r.phase == "init" or r.cycle <= k]
     tick = ctx.tick(f"cycle {k}: evaluate ({episodes} starts x 2)", 2 * episodes)
     res = evaluate(ctx.spec, ctx.robot, make_agent, episodes, seeds.evaluation(k), MODES, ctx.cfg.emergency_stop,
                    tick, workers=ctx.cfg.eval_workers)
-    data = RunData.read(ctx.run)
-    return CycleEval(k, res.stats, len(data.runs), data.n_transitions), res
+    return CycleEval(k, res.stats, len(data), sum(len(r.controls) for r in data)), res
 
 
-def eval_step(ctx: RunContext, k: int) -> CycleEval:
-    """The loop's evaluation of cycle ``k``: ``eval.json``, a metrics line and the plots."""
+def eval_step(ctx: RunContext, k: int, log: bool = True) -> CycleEval:
+    """The loop's evaluation of cycle ``k``: ``eval.json``, a metrics line (unless ``log`` is off: a
+    background evaluation leaves it to the scheduler, which owns ``metrics.jsonl``'s order) and the plots."""
     rec, res = evaluate_cycle(ctx, k)
     pol = [m for m in ctx.run.metrics() if m.get("event") == "policy" and m.get("cycle") == k]
     if pol and "predicted_success" in pol[-1]:
         rec.predicted_success = pol[-1]["predicted_success"]
     doc = rec.as_dict()
     atomic_write_text(ctx.run.cycle(k).eval_json, strict_json(doc, indent=2))  # non-finite -> null
-    ctx.run.log("eval", **doc)
+    if log:
+        ctx.run.log("eval", **doc)
     from stlctl.loop.plots import plot_cycle
 
     plot_cycle(ctx, k, res.episodes)
