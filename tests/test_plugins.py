@@ -171,6 +171,18 @@ def test_constructor_failure_names_the_users_line(tmp_path: Path) -> None:
     assert "construction failed: KeyError: 'mass'" in msg and ".py:" in msg
 
 
+def test_close_failure_and_sys_exit_are_descriptor_errors(tmp_path: Path) -> None:
+    """close() raising after a good probe was a traceback (exit 70); sys.exit() in __init__ ended
+    stlctl silently with the user's exit code."""
+    closing = GOOD + "    def close(self):\n        raise RuntimeError('port busy')\n"
+    msg = str(error_of(write(tmp_path, closing)))
+    assert "close() failed: RuntimeError: port busy" in msg and ".py:" in msg
+    exiting = GOOD.replace("self.dt = robot.dt", "raise SystemExit(3)")
+    assert "construction failed: SystemExit: 3" in str(error_of(write(tmp_path, exiting)))
+    both = closing.replace("self.x = np.array(x0, dtype=float)", "raise ValueError('no reset')")
+    assert "the first reset/step failed: ValueError: no reset" in str(error_of(write(tmp_path, both)))
+
+
 def test_bad_signal_maps(tmp_path: Path) -> None:
     bad_shape = GOOD.replace("lambda s: s * 2.0", "lambda s: s[0]")
     msg = str(error_of(write(tmp_path, bad_shape, signals="b: {map: both}")))

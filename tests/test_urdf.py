@@ -282,3 +282,79 @@ def test_reset_is_a_full_reset(arm):
         arm.step(-u)
     arm.reset(x0)
     np.testing.assert_array_equal(np.array([arm.step(u) for u in us]), np.array(first))
+
+
+# ---------------------------------------------------------------- URDFs without effort limits or joint limits
+SWING = f"""<robot name="swing">
+  <link name="base"/>
+  <link name="a"><inertial><origin xyz="0.3 0 0"/><mass value="1"/>
+    <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="b"><inertial><origin xyz="0.3 0 0"/><mass value="1"/>
+    <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="c">{INERTIAL}</link>
+  <joint name="j1" type="continuous"><parent link="base"/><child link="a"/><axis xyz="0 1 0"/></joint>
+  <joint name="j2" type="continuous"><parent link="a"/><child link="b"/><origin xyz="0.6 0 0"/>
+    <axis xyz="0 1 0"/></joint>
+  <joint name="j3" type="revolute"><parent link="b"/><child link="c"/><origin xyz="0.6 0 0"/>
+    <axis xyz="0 1 0"/><limit lower="0.2" upper="1.0" effort="5" velocity="1"/></joint>
+</robot>"""
+
+
+def _swing(tmp_path: Path, control: str) -> Any:
+    """Two continuous joints without <limit> (PyBullet reads effort 0): j1 controlled, j2 and j3
+    held (j3 by default at 0, outside its limits [0.2, 1.0])."""
+    (tmp_path / "swing.urdf").write_text(SWING)
+    data = {"system": "urdf", "urdf": "swing.urdf", "joints": ["j1"], "control": control, "dt": 0.1,
+            "substeps": 20, "state": ["q", "dq"], "controls": {"u": {"low": -1, "high": 1}},
+            "init": {"low": [0.0, 0.0], "high": [0.0, 0.0]},
+            "signals": {"p": {"map": "link_position", "link": "c"}}}
+    return load_robot(_write(tmp_path, data)).make_system()
+
+
+@pytest.mark.parametrize("control", ["torque", "velocity"])
+def test_joints_without_an_effort_limit_are_held_and_driven(tmp_path, control):
+    """A motor with PyBullet's effort 0 has no force: the held elbow fell and a velocity target did
+    nothing. The held j3 sits where the torch kinematics puts it (0 clamped to 0.2)."""
+    system = _swing(tmp_path, control)
+    try:
+        x = system.reset(np.zeros(2))
+        held = {j: system._pc.getJointState(system.arm, j)[0] for j, _ in system.held}
+        assert held == {1: 0.0, 2: pytest.approx(0.2, abs=1e-12)}
+        p = system.robot.signals["p"].fn(torch.as_tensor(x))
+        np.testing.assert_allclose(p.numpy(), system.link_pose_sim("c")[0], atol=1e-6)
+        target = 0.0 if control == "torque" else 0.3
+        for _ in range(5):
+            x = system.step(np.array([target]))
+        assert abs(system._pc.getJointState(system.arm, 1)[0]) < 1e-3  # held against gravity
+        assert abs(system._pc.getJointState(system.arm, 2)[0] - 0.2) < 1e-3
+        if control == "velocity":
+            assert abs(x[1] - target) < 0.05
+        else:
+            assert abs(x[0]) < 1e-3  # gravity compensated
+    finally:
+        system.close()
+
+
+def test_limits_as_pybullet_reads_them(tmp_path):
+    """No lower/upper in <limit> (PyBullet: 0 and -1, no limit), lower > upper (no limit), and a
+    revolute joint without <limit>, which PyBullet refuses to load."""
+    def joint(limit: str) -> Any:
+        (tmp_path / "j.urdf").write_text(TOY.replace('<limit lower="-2" upper="2" effort="1" velocity="1"/>', limit))
+        return parse_urdf.__wrapped__(tmp_path / "j.urdf").joint("j1")
+
+    assert (joint('<limit effort="1" velocity="1"/>').lower, joint('<limit effort="1" velocity="1"/>').upper) == (
+        -np.inf, np.inf)
+    assert joint('<limit lower="1" upper="-1" effort="1" velocity="1"/>').upper == np.inf
+    assert (joint('<limit upper="1" effort="1" velocity="1"/>').lower, joint('<limit upper="1"/>').upper) == (0, 1)
+    with pytest.raises(ValueError, match="needs <limit"):
+        joint("")
+
+
+def test_pybullet_warnings_stay_off_stdout(tmp_path, capfd):
+    """xArm6's URDF makes PyBullet print inertia warnings on its C stdout: they broke --json output."""
+    data = {"system": "urdf", "urdf": "pybullet_data:xarm/xarm6_robot.urdf", "dt": 0.1,
+            "state": [f"q{i}" for i in range(6)] + [f"dq{i}" for i in range(6)],
+            "controls": {f"u{i}": {"low": -1, "high": 1} for i in range(6)},
+            "init": {"low": [0.0] * 12, "high": [0.0] * 12}, "signals": {"q": {"slice": [0, 6]}}}
+    load_robot(_write(tmp_path, data, "xarm.yaml")).make_system().close()
+    assert capfd.readouterr().out == ""

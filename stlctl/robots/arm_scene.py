@@ -40,9 +40,15 @@ def _vec(err: Any, key: str, value: Any, n: int, positive: bool = False) -> list
     return [float(v) for v in value]
 
 
+def _num(err: Any, key: str, value: Any, positive: bool = False) -> float:
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or (positive and value <= 0):
+        raise err(key, f"expected a number{' > 0' if positive else ''}, got {value!r}")
+    return float(value)
+
+
 def check_scene(scene: dict[str, Any], err: Any) -> None:
     """Validate an arm scene; ``err(key, message)`` builds the DescriptorError to raise."""
-    unknown = sorted(set(scene) - set(SCENE_KEYS))
+    unknown = sorted(set(scene) - set(SCENE_KEYS), key=str)
     if unknown:
         raise err(f"scene.{unknown[0]}", f"unknown scene key (known: {', '.join(SCENE_KEYS)})")
     for kind, size_key in (("boxes", "size"), ("balls", "radius")):
@@ -53,25 +59,30 @@ def check_scene(scene: dict[str, Any], err: Any) -> None:
             key = f"scene.{kind}[{i}]"
             if not isinstance(item, dict) or "center" not in item or size_key not in item:
                 raise err(key, f"expected {{name, center: [x, y, z], {size_key}: ...}}")
-            extra = sorted(set(item) - {"name", "center", size_key, "rgba", "collide"})
+            extra = sorted(set(item) - {"name", "center", size_key, "rgba", "collide"}, key=str)
             if extra:
                 raise err(f"{key}.{extra[0]}", f"unknown key (known: name, center, {size_key}, rgba, collide)")
             _vec(err, f"{key}.center", item["center"], 3)
             if kind == "boxes":
                 _vec(err, f"{key}.size", item["size"], 3, positive=True)
             else:
-                _vec(err, f"{key}.radius", [item["radius"]], 1, positive=True)
+                _num(err, f"{key}.radius", item["radius"], positive=True)
             if "rgba" in item:
                 _vec(err, f"{key}.rgba", item["rgba"], 4)
+            if not isinstance(item.get("collide", True), bool):
+                raise err(f"{key}.collide", f"expected true or false, got {item['collide']!r}")
     if "floor" in scene:
-        _vec(err, "scene.floor", [scene["floor"]], 1)
+        _num(err, "scene.floor", scene["floor"])
     if not isinstance(scene.get("arm_contacts", False), bool):
         raise err("scene.arm_contacts", "expected true or false")
     cam = scene.get("camera", {})
-    if not isinstance(cam, dict) or sorted(set(cam) - {"target", *CAMERA}):
+    if not isinstance(cam, dict) or sorted(set(cam) - {"target", *CAMERA}, key=str):
         raise err("scene.camera", "expected {target: [x, y, z], distance, yaw, pitch}")
     if "target" in cam:
         _vec(err, "scene.camera.target", cam["target"], 3)
+    for name in CAMERA:  # checked here: a text would fail only when drawing, inside PyBullet
+        if name in cam:
+            _num(err, f"scene.camera.{name}", cam[name], positive=name == "distance")
 
 
 def visual_body(client: Any, shape: int, pos: Any, rgba: list[float], collide: bool, **size: Any) -> int:

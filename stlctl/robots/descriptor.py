@@ -43,7 +43,7 @@ import torch
 import yaml
 
 from stlctl.resources import find_robot, robot_index
-from stlctl.robots.descriptor_io import non_finite, number, read_text
+from stlctl.robots.descriptor_io import non_finite, number, read_text, yaml_problem
 from stlctl.robots.errors import DescriptorError  # defined there (no import cycles); importable from here
 from stlctl.robots.signals import MapContext, SignalDef, parse_signals
 from stlctl.robots.system import System, signal_maps, systems
@@ -118,13 +118,17 @@ def resolve_robot_path(name_or_path: str, directory: Path | None = None) -> Path
 def load_robot(name_or_path: str | Path, directory: Path | None = None) -> RobotSpec:
     path = resolve_robot_path(str(name_or_path), directory)
     try:
-        raw = yaml.safe_load(read_text(path))
+        text = read_text(path)
+        raw = yaml.safe_load(text)
+        problem = yaml_problem(yaml.compose(text, Loader=yaml.SafeLoader))
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
         raise DescriptorError(path, "", f"{where}not valid YAML ({getattr(exc, 'problem', exc)})") from None
     if not isinstance(raw, dict):
         raise DescriptorError(path, "", "expected a mapping at the top level")
+    if problem is not None:
+        raise DescriptorError(path, *problem)
     bad = non_finite(raw)
     if bad is not None:
         raise DescriptorError(path, bad[0], f"must be a finite number, got {bad[1]}")
@@ -150,7 +154,7 @@ class _Validator:
         system = self.need("system")
         system_cls = _system_class(system, self.path)
         own = set(getattr(system_cls, "descriptor_keys", ()))
-        unknown = sorted(set(self.raw) - self.KNOWN - own)
+        unknown = sorted(set(self.raw) - self.KNOWN - own, key=str)  # key=str: YAML keys may be numbers
         if unknown:
             raise self.err(unknown[0], f"unknown key (known: {', '.join(sorted(self.KNOWN | own))})")
         dt = number(self.path, "dt", self.need("dt"))
@@ -164,6 +168,9 @@ class _Validator:
         for key in ("scene", "params", "train"):
             if not isinstance(self.raw.get(key, {}), dict):
                 raise self.err(key, "expected a mapping")
+        for key in ("name", "description"):  # str() would turn a list into "['a', 'b']" silently
+            if key in self.raw and not isinstance(self.raw[key], str):
+                raise self.err(key, f"expected a text, got {self.raw[key]!r}")
         ctx = MapContext(self.path, states, dict(self.raw.get("params", {}) or {}),
                          {k: self.raw[k] for k in own if k in self.raw})
         validate_extra = getattr(system_cls, "validate_extra", None)
@@ -232,6 +239,8 @@ class _Validator:
 
     def _structure(self, n: int) -> tuple[tuple[int, int], ...]:
         st = self.raw.get("structure", {}) or {}
+        if isinstance(st, dict) and set(st) - {"sincos"}:
+            raise self.err(f"structure.{sorted(set(st) - {'sincos'}, key=str)[0]}", "unknown key (known: sincos)")
         pairs = st.get("sincos", []) if isinstance(st, dict) else None
         if not isinstance(pairs, list):
             raise self.err("structure.sincos", "expected a list of [sin_index, cos_index] pairs")

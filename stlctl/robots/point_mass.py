@@ -53,7 +53,7 @@ class PointMass(System):
         if robot.n_control != 2:
             raise DescriptorError(robot.path, "controls",
                                   f"point_mass needs 2 controls [ax, ay], got {robot.n_control}")
-        unknown = sorted(set(robot.params) - {"damping"})
+        unknown = sorted(set(robot.params) - {"damping"}, key=str)
         if unknown:
             raise DescriptorError(robot.path, f"params.{unknown[0]}",
                                   "unknown point_mass parameter (known: damping)")

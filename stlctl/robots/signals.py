@@ -13,6 +13,7 @@ Each signal is exactly one of
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,6 +25,7 @@ from stlctl.errors import UserError
 from stlctl.robots.system import SignalFn, SignalMap
 
 ErrFn = Callable[[str, str], Exception]  # (key, message) -> the error to raise
+NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")  # a name in the spec grammar (spec/grammar.lark)
 
 
 @dataclass(frozen=True)
@@ -66,6 +68,9 @@ def parse_signals(sigs: Any, ctx: MapContext, maps: Mapping[str, SignalMap], err
     out: dict[str, SignalDef] = {}
     for name, spec in sigs.items():
         key = f"signals.{name}"
+        if not isinstance(name, str) or not NAME.fullmatch(name):
+            raise err(key, f"{name!r} is not a name a spec can use (letters, digits and _, not starting "
+                      "with a digit)")
         if not isinstance(spec, dict) or len(set(spec) & {"state", "slice", "map"}) != 1:
             raise err(key, "expected exactly one of {state: [names]}, {slice: [start, stop]}, {map: NAME}")
         if "state" in spec:

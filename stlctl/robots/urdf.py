@@ -115,13 +115,25 @@ def _joint(el: ET.Element) -> Joint:
     if kind in MOVABLE and norm < 1e-12:
         raise UrdfError(f"joint {name!r}: zero axis")
     lim, dyn = el.find("limit"), el.find("dynamics")
-    limited = kind in ("revolute", "prismatic") and lim is not None
-    lower = float(lim.get("lower", 0.0)) if limited else -math.inf
-    upper = float(lim.get("upper", 0.0)) if limited else math.inf
+    if kind in ("revolute", "prismatic") and lim is None:  # PyBullet refuses the file without it
+        raise UrdfError(f"joint {name!r}: a {kind} joint needs <limit lower=... upper=... effort=... velocity=...>")
+    # As PyBullet reads them: a missing lower is 0, a missing upper -1, and lower > upper means no limit.
+    lower, upper = _number(lim, "lower", 0.0, name), _number(lim, "upper", -1.0, name)
+    if kind not in ("revolute", "prismatic") or lower > upper:
+        lower, upper = -math.inf, math.inf
     return Joint(name, kind, parent.get("link", ""), child.get("link", ""), rpy_matrix(*rpy), xyz,
                  axis if kind == "prismatic" or norm == 0 else axis / norm, lower, upper,
-                 float(lim.get("effort", math.inf)) if lim is not None else math.inf,
-                 float(dyn.get("damping", 0.0)) if dyn is not None else 0.0)
+                 _number(lim, "effort", math.inf, name), _number(dyn, "damping", 0.0, name))
+
+
+def _number(el: ET.Element | None, attr: str, default: float, joint: str) -> float:
+    """A joint's ``<limit>`` / ``<dynamics>`` attribute (``default`` when the element or attribute is absent)."""
+    if el is None or el.get(attr) is None:
+        return default
+    try:
+        return float(el.get(attr, ""))
+    except ValueError:
+        raise UrdfError(f"joint {joint!r}: <{el.tag} {attr}=...> is not a number: {el.get(attr)!r}") from None
 
 
 @lru_cache(maxsize=16)
@@ -133,6 +145,15 @@ def parse_urdf(path: Path) -> UrdfModel:
         raise UrdfError(f"cannot read URDF {path}: {exc}") from None
     links = tuple(el.get("name", "") for el in root_el.findall("link"))
     joints = tuple(_joint(el) for el in root_el.findall("joint"))
+    # PyBullet refuses these files only when it loads them (at the first run, "Cannot load URDF file")
+    for kind, names in (("link", links), ("joint", [j.name for j in joints])):
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            raise UrdfError(f"{path}: {kind} {twice[0]!r} is defined twice")
+    for j in joints:
+        for end in (j.parent, j.child):
+            if end not in links:
+                raise UrdfError(f"{path}: joint {j.name!r} names link {end!r}, which the file does not define")
     children = {j.child for j in joints}
     roots = [name for name in links if name not in children]
     if len(roots) != 1 or len(children) != len(joints):

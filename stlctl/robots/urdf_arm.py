@@ -12,7 +12,10 @@ of N*m under random inputs (Baxter). The total is not clipped to the URDF effort
 (as in Liu et al.), and clipping would make some reachable postures impossible to hold.
 
 ``control: velocity``: ``u`` is a joint velocity target for PyBullet's velocity motors, whose
-force is bounded by the URDF effort limits (they hold the arm against gravity themselves).
+force is bounded by the URDF effort limits (they hold the arm against gravity themselves). A joint
+whose URDF gives no effort limit (PyBullet reads 0, which would be a motor without force) gets
+``UNLIMITED_FORCE``; so do the position motors of held joints, and ``clip_to_effort`` leaves its
+torque unclipped.
 
 Joint limits are PyBullet's: it enforces the URDF's lower/upper limits of revolute and prismatic
 joints with limit constraints; the initial states are checked against them when the descriptor
@@ -34,8 +37,16 @@ import pybullet as pb
 
 from stlctl.robots import urdf_descriptor as ud
 from stlctl.robots.arm_scene import build_scene, render_scene
+from stlctl.robots.errors import DescriptorError
 from stlctl.robots.signals import MapContext
-from stlctl.robots.system import SignalMap, System, direct_client, register_system
+from stlctl.robots.system import SignalMap, System, direct_client, quiet_stdout, register_system
+
+UNLIMITED_FORCE = 1e4  # N*m (N for prismatic joints): a motor's force where the URDF has no effort limit
+
+
+def motor_forces(effort: np.ndarray) -> np.ndarray:
+    """The URDF's effort limits, with ``UNLIMITED_FORCE`` where there is none (0, missing, inf)."""
+    return np.where(np.isfinite(effort) & (effort > 0), effort, UNLIMITED_FORCE)
 
 
 @register_system("urdf")
@@ -68,8 +79,13 @@ class UrdfArm(System):
         c.setTimeStep(self.h)
         c.setGravity(0, 0, -float(params.get("gravity", 9.81)))
         base = ex["base"]
-        self.arm = c.loadURDF(str(ex["urdf"]), base["position"], c.getQuaternionFromEuler(base["rpy"]),
-                              useFixedBase=True, flags=pb.URDF_USE_INERTIA_FROM_FILE)
+        try:  # quietly: its warnings (bad inertia, missing meshes) would land in --json output on stdout
+            with quiet_stdout():
+                self.arm = c.loadURDF(str(ex["urdf"]), base["position"], c.getQuaternionFromEuler(base["rpy"]),
+                                      useFixedBase=True, flags=pb.URDF_USE_INERTIA_FROM_FILE)
+        except pb.error as exc:
+            self.close()
+            raise DescriptorError(robot.path, "urdf", f"PyBullet cannot load {ex['urdf']}: {exc}") from None
         infos = [c.getJointInfo(self.arm, j) for j in range(c.getNumJoints(self.arm))]
         index = {i[1].decode(): i[0] for i in infos}
         self.links = {i[12].decode(): i[0] for i in infos}
@@ -80,7 +96,9 @@ class UrdfArm(System):
         self.n = len(self.joints)
         info = [infos[j] for j in self.joints]
         self.q_low, self.q_high = np.array([i[8] for i in info]), np.array([i[9] for i in info])
-        self.effort = np.array([i[10] for i in info])
+        effort = np.array([i[10] for i in info])
+        self.effort = motor_forces(effort)  # velocity motors
+        self.effort_limit = np.where(effort > 0, effort, np.inf)  # clip_to_effort: no limit, no clipping
         urdf_damping = np.array([i[6] for i in info])
         d = ex["joint_damping"]
         self.damping = urdf_damping if d is None else np.full(self.n, float(d))
@@ -89,11 +107,12 @@ class UrdfArm(System):
             c.changeDynamics(self.arm, j, jointDamping=float(dj), linearDamping=0.0, angularDamping=0.0)
         # Default velocity motors would act as a brake; force 0 turns them off for TORQUE_CONTROL.
         c.setJointMotorControlArray(self.arm, self.joints, pb.VELOCITY_CONTROL, forces=[0.0] * self.n)
-        self.held = [(index[name], value) for name, value in self.kinematics.held.items()]
+        model = self.kinematics.model  # held at the value the torch kinematics uses (clamped into the limits)
+        self.held = [(index[name], self.kinematics.held_value(model.joint(name))) for name in self.kinematics.held]
         for j, value in self.held:
             c.resetJointState(self.arm, j, value)
             c.setJointMotorControl2(self.arm, j, pb.POSITION_CONTROL, targetPosition=value,
-                                    force=float(infos[j][10]) if np.isfinite(infos[j][10]) else 100.0)
+                                    force=float(motor_forces(np.array([infos[j][10]]))[0]))
         self.scene_bodies = build_scene(c, self.arm, dict(robot.scene))
         self.reset(np.concatenate([np.clip(np.zeros(self.n), self.q_low, self.q_high), np.zeros(self.n)]))
 
@@ -143,7 +162,7 @@ class UrdfArm(System):
                 pb.stepSimulation(physicsClientId=cid)
             return self.state()
         zero = [0.0] * len(dofs)
-        lim = self.effort if self.clip_effort else np.full(self.n, np.inf)
+        lim = self.effort_limit if self.clip_effort else np.full(self.n, np.inf)
         for _ in range(self.substeps):
             q = [s[0] for s in pb.getJointStates(arm, dofs, physicsClientId=cid)]
             g = np.asarray(pb.calculateInverseDynamics(arm, q, zero, zero, physicsClientId=cid))[cols]

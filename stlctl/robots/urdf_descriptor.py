@@ -31,7 +31,7 @@ import yaml
 from stlctl.robots.arm_scene import check_scene
 from stlctl.robots.signals import MapContext
 from stlctl.robots.system import SignalFn, SignalMap
-from stlctl.robots.urdf import Kinematics, UrdfError, parse_urdf, tilt_from_down
+from stlctl.robots.urdf import Kinematics, UrdfError, UrdfModel, parse_urdf, tilt_from_down
 
 URDF_KEYS = ("urdf", "joints", "control", "joint_damping", "base")
 PARAM_KEYS = ("gravity", "total_torque", "hold")
@@ -104,6 +104,8 @@ def validate_extra(ctx: MapContext) -> dict[str, Any]:
     except UrdfError as exc:
         raise _error(path, "urdf", str(exc)) from None
     movable = model.movable_joints()
+    if not movable:
+        raise _error(path, "urdf", f"{urdf.name} has no movable joint (revolute, continuous or prismatic)")
     joints = raw.get("joints", list(movable))
     if not isinstance(joints, list) or not joints or not all(isinstance(j, str) for j in joints):
         raise _error(path, "joints", "expected a non-empty list of joint names")
@@ -123,22 +125,22 @@ def validate_extra(ctx: MapContext) -> dict[str, Any]:
     if damping is not None and (not isinstance(damping, (int, float)) or isinstance(damping, bool) or damping < 0):
         raise _error(path, "joint_damping", f"expected a number >= 0 (N*m*s/rad), got {damping!r}")
     base = raw.get("base", {}) or {}
-    if not isinstance(base, dict) or sorted(set(base) - {"position", "rpy"}):
+    if not isinstance(base, dict) or sorted(set(base) - {"position", "rpy"}, key=str):
         raise _error(path, "base", "expected {position: [x, y, z], rpy: [roll, pitch, yaw]}")
     position = _vector(path, "base.position", base.get("position", [0.0, 0.0, 0.0]))
     rpy = _vector(path, "base.rpy", base.get("rpy", [0.0, 0.0, 0.0]))
     if len(ctx.state_names) != 2 * len(joints):
         raise _error(path, "state", f"{len(joints)} joints need {2 * len(joints)} states (angles, then "
                      f"velocities), got {len(ctx.state_names)}")
-    held = _held(ctx, movable, joints)
+    held = _held(ctx, model, joints)
     return {"urdf": urdf, "model": model, "joints": tuple(joints), "control": control,
             "joint_damping": None if damping is None else float(damping),
             "base": {"position": position, "rpy": rpy}, "held": held,
             "kinematics": Kinematics(model, joints, held, position, rpy)}
 
 
-def _held(ctx: MapContext, movable: tuple[str, ...], joints: list[str]) -> dict[str, float]:
-    unknown = sorted(set(ctx.params) - set(PARAM_KEYS))
+def _held(ctx: MapContext, model: UrdfModel, joints: list[str]) -> dict[str, float]:
+    unknown = sorted(set(ctx.params) - set(PARAM_KEYS), key=str)
     if unknown:
         raise _error(ctx.path, f"params.{unknown[0]}",
                      f"unknown parameter for system urdf (known: {', '.join(PARAM_KEYS)})")
@@ -151,12 +153,27 @@ def _held(ctx: MapContext, movable: tuple[str, ...], joints: list[str]) -> dict[
     hold = ctx.params.get("hold", {}) or {}
     if not isinstance(hold, dict):
         raise _error(ctx.path, "params.hold", "expected a mapping joint -> value")
+    movable = model.movable_joints()
     for name, value in hold.items():
         if name not in movable or name in joints:
             raise _error(ctx.path, f"params.hold.{name}", "not a movable joint outside `joints`")
         if not isinstance(value, (int, float)) or isinstance(value, bool):
             raise _error(ctx.path, f"params.hold.{name}", f"expected a number, got {value!r}")
-    return {name: float(hold.get(name, 0.0)) for name in movable if name not in joints}
+        j = model.joint(name)
+        if not j.lower <= value <= j.upper:
+            raise _error(ctx.path, f"params.hold.{name}", f"{value} is outside the joint's limits "
+                         f"[{j.lower}, {j.upper}]")
+    # the default 0 clamped into the limits, as the torch kinematics and the simulated arm both hold it
+    return {name: min(max(float(hold.get(name, 0.0)), model.joint(name).lower), model.joint(name).upper)
+            for name in movable if name not in joints}
+
+
+def _arg_vector(key: str, value: Any) -> np.ndarray:
+    """A map argument of 3 numbers; a ValueError, which parse_signals reports on the signal's key."""
+    if (not isinstance(value, (list, tuple)) or len(value) != 3
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+        raise ValueError(f"{key}: expected a list of 3 numbers, got {value!r}")
+    return np.asarray(value, dtype=np.float64)
 
 
 def _link(kin: Kinematics, link: Any) -> str:
@@ -168,7 +185,7 @@ def _link(kin: Kinematics, link: Any) -> str:
 def link_position(ctx: MapContext, link: Any = None, offset: Any = (0.0, 0.0, 0.0)) -> tuple[int, SignalFn]:
     """World position of a point fixed on ``link`` (``offset`` in the link frame), metres: (..., 3)."""
     kin: Kinematics = ctx.extra["kinematics"]
-    name, off = _link(kin, link), np.asarray(_vector(ctx.path, "offset", list(offset)), dtype=np.float64)
+    name, off = _link(kin, link), _arg_vector("offset", offset)
 
     def fn(x: torch.Tensor) -> torch.Tensor:
         pos, rot = kin.link_pose(x, name)
@@ -180,7 +197,7 @@ def link_position(ctx: MapContext, link: Any = None, offset: Any = (0.0, 0.0, 0.
 def link_tilt(ctx: MapContext, link: Any = None, axis: Any = (0.0, 0.0, 1.0)) -> tuple[int, SignalFn]:
     """Angle (rad) between ``axis`` of ``link`` (link frame) and straight down (0, 0, -1): (..., 1)."""
     kin: Kinematics = ctx.extra["kinematics"]
-    name, ax = _link(kin, link), np.asarray(_vector(ctx.path, "axis", list(axis)), dtype=np.float64)
+    name, ax = _link(kin, link), _arg_vector("axis", axis)
     if np.linalg.norm(ax) < 1e-12:
         raise ValueError("axis must not be zero")
     ax = ax / np.linalg.norm(ax)

@@ -11,6 +11,7 @@ message naming the file and ``system``, not in the middle of training.
 
 from __future__ import annotations
 
+import contextlib
 import inspect
 import traceback
 from pathlib import Path
@@ -123,22 +124,25 @@ class UserSystem(System):
                 raise
             except Exception as exc:  # noqa: BLE001 - a bug in the user's check: say where, no traceback
                 raise fail(f"check_descriptor failed: {describe(exc)}") from None
-        system = None
+        system, stage = None, "construction"
         try:
             system = cls(robot)
+            stage = "the first reset/step"
             x0 = system.sample_initial_state(np.random.default_rng(0))
             system.reset(x0)
             system.step((system.u_low + system.u_high) / 2)
+            stage, probed, system = "close()", system, None
+            probed.close()
         except DescriptorError:
             raise
         except UserError as exc:
             raise fail(str(exc).removeprefix(f"system {cls.label}: ")) from None
-        except Exception as exc:  # noqa: BLE001 - the user's code failed: say where, no traceback
-            stage = "construction" if system is None else "the first reset/step"
+        except (Exception, SystemExit) as exc:  # noqa: BLE001 - the user's code failed (sys.exit too): say where
             raise fail(f"{stage} failed: {describe(exc)}") from None
         finally:
-            if system is not None:
-                system.close()
+            if system is not None:  # failed before close(): release it, but report the first error
+                with contextlib.suppress(Exception):
+                    system.close()
 
     @classmethod
     def descriptor_signal_maps(cls, ctx: Any) -> dict[str, SignalMap]:

@@ -848,6 +848,194 @@
   - ''
   exit:
   - 1
+- id: robot-dup_key
+  argv:
+  - check
+  - traces_ok/p.stl
+  - --robot
+  - robots/dup_key.yaml
+  expect:
+  - robots/dup_key.yaml
+  - dt
+  - given twice
+  exit:
+  - 1
+- id: robot-dup_control
+  argv:
+  - check
+  - traces_ok/p.stl
+  - --robot
+  - robots/dup_control.yaml
+  expect:
+  - robots/dup_control.yaml
+  - controls.v
+  - given twice
+  exit:
+  - 1
+- id: robot-alias_recursive
+  argv:
+  - check
+  - traces_ok/p.stl
+  - --robot
+  - robots/alias_recursive.yaml
+  expect:
+  - robots/alias_recursive.yaml
+  - params.again
+  - recursive
+  exit:
+  - 1
+- id: robot-alias_bomb
+  argv:
+  - check
+  - traces_ok/p.stl
+  - --robot
+  - robots/alias_bomb.yaml
+  expect:
+  - robots/alias_bomb.yaml
+  - params
+  exit:
+  - 1
+- id: robot-name_list
+  argv:
+  - check
+  - traces_ok/p.stl
+  - --robot
+  - robots/name_list.yaml
+  expect:
+  - robots/name_list.yaml
+  - name
+  - expected a text
+  exit:
+  - 1
+- id: robot-structure_unknown
+  argv:
+  - check
+  - traces_ok/p.stl
+  - --robot
+  - robots/structure_unknown.yaml
+  expect:
+  - robots/structure_unknown.yaml
+  - structure.cossin
+  exit:
+  - 1
+- id: robot-signal_name_number
+  argv:
+  - check
+  - traces_ok/p.stl
+  - --robot
+  - robots/signal_name_number.yaml
+  expect:
+  - robots/signal_name_number.yaml
+  - signals.7
+  - not a name
+  exit:
+  - 1
+- id: robot-arm_camera_text
+  argv:
+  - check
+  - traces_ok/p.stl
+  - --robot
+  - robots/arm_camera_text.yaml
+  expect:
+  - robots/arm_camera_text.yaml
+  - scene.camera.distance
+  exit:
+  - 1
+- id: robot-arm_collide_text
+  argv:
+  - check
+  - traces_ok/p.stl
+  - --robot
+  - robots/arm_collide_text.yaml
+  expect:
+  - robots/arm_collide_text.yaml
+  - scene.boxes[0].collide
+  exit:
+  - 1
+- id: robot-arm_offset_number
+  argv:
+  - check
+  - traces_ok/p.stl
+  - --robot
+  - robots/arm_offset_number.yaml
+  expect:
+  - robots/arm_offset_number.yaml
+  - signals.p
+  - 'offset: expected a list of 3 numbers'
+  exit:
+  - 1
+- id: robot-arm_hold_outside_limits
+  argv:
+  - check
+  - traces_ok/p.stl
+  - --robot
+  - robots/arm_hold_outside_limits.yaml
+  expect:
+  - robots/arm_hold_outside_limits.yaml
+  - params.hold.panda_finger_joint1
+  - outside
+  exit:
+  - 1
+- id: robot-urdf_limit_text
+  argv:
+  - check
+  - traces_ok/p.stl
+  - --robot
+  - robots/urdf_limit_text.yaml
+  expect:
+  - robots/urdf_limit_text.yaml
+  - urdf
+  - not a number
+  exit:
+  - 1
+- id: robot-urdf_ghost_link
+  argv:
+  - check
+  - traces_ok/p.stl
+  - --robot
+  - robots/urdf_ghost_link.yaml
+  expect:
+  - robots/urdf_ghost_link.yaml
+  - urdf
+  - '''ghost'''
+  exit:
+  - 1
+- id: robot-urdf_link_twice
+  argv:
+  - check
+  - traces_ok/p.stl
+  - --robot
+  - robots/urdf_link_twice.yaml
+  expect:
+  - robots/urdf_link_twice.yaml
+  - urdf
+  - defined twice
+  exit:
+  - 1
+- id: robot-urdf_no_limit
+  argv:
+  - check
+  - traces_ok/p.stl
+  - --robot
+  - robots/urdf_no_limit.yaml
+  expect:
+  - robots/urdf_no_limit.yaml
+  - urdf
+  - needs <limit
+  exit:
+  - 1
+- id: robot-urdf_no_joint
+  argv:
+  - check
+  - traces_ok/p.stl
+  - --robot
+  - robots/urdf_no_joint.yaml
+  expect:
+  - robots/urdf_no_joint.yaml
+  - urdf
+  - no movable joint
+  exit:
+  - 1
 - id: robot-directory
   argv:
   - check

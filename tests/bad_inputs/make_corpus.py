@@ -245,6 +245,30 @@ robot("signal_unknown_state", base.replace("p: {state: [px, py]}", "p: {state: [
 robot("region_nan", base.replace("obs:   {center: [2.5, 1.5], radius: 0.5}", "obs:   {center: [2.5, .nan], radius: 0.5}"), "obs")
 robot("arena_inf", base.replace("arena: {lo: [0.0, 0.0], hi: [5.0, 3.0]}", "arena: {lo: [0.0, 0.0], hi: [.inf, 3.0]}"), "arena")
 robot("binary", bytes(range(256)) * 4, "")
+robot("dup_key", base + 'dt: "1/2"\n', "dt", "given twice")
+robot("dup_control", base.replace("  v:     {low: 0.0, high: 0.75}", "  v:     {low: 0.0, high: 0.75}\n  v:     {low: 0.0, high: 0.5}"), "controls.v", "given twice")
+robot("alias_recursive", base.replace("params:\n  n_robots: 1", "params: &a {n_robots: 1, again: *a}"), "params.again", "recursive")
+robot("alias_bomb", base.replace("params:\n  n_robots: 1", "params:\n  n_robots: 1\n  a0: &a0 [1, 1, 1, 1, 1, 1, 1, 1, 1]\n" + "".join(f"  a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 9)}]\n" for i in range(1, 30))), "params")
+robot("name_list", base.replace("name: unicycle", "name: [uni, cycle]"), "name", "expected a text")
+robot("structure_unknown", base.replace("structure: {sincos: [[2, 3]]}", "structure: {cossin: [[2, 3]]}"), "structure.cossin")
+robot("signal_name_number", base.replace("p: {state: [px, py]}", "7: {state: [px, py]}"), "signals.7", "not a name")
+arm = (B.parents[1] / "stlctl" / "resources" / "robots" / "panda.yaml").read_text()
+robot("arm_camera_text", arm.replace("distance: 1.7", "distance: far"), "scene.camera.distance")
+robot("arm_collide_text", arm.replace("size: [1.1, 1.2, 0.04]}", "size: [1.1, 1.2, 0.04], collide: maybe}"), "scene.boxes[0].collide")
+robot("arm_offset_number", arm.replace("link: panda_grasptarget}", "link: panda_grasptarget, offset: 0.1}"), "signals.p", "offset: expected a list of 3 numbers")
+robot("arm_hold_outside_limits", arm.replace("panda_finger_joint1: 0.02", "panda_finger_joint1: 0.5"), "params.hold.panda_finger_joint1", "outside")
+(B / "robots" / "urdf").mkdir(exist_ok=True)  # URDF files PyBullet refuses (or reads otherwise) at the first run
+LINK = '<link name="{}"><inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+JOINT = '<joint name="{}" type="revolute"><parent link="{}"/><child link="{}"/><axis xyz="0 0 1"/>{}</joint>'
+LIMIT = '<limit lower="-2" upper="2" effort="5" velocity="1"/>'
+urdfs = {"limit_text": (["base", "a"], [("j1", "base", "a", LIMIT.replace('"-2"', '"minus"'))], "not a number"),
+         "ghost_link": (["base", "a"], [("j1", "ghost", "a", LIMIT)], "'ghost'"),
+         "link_twice": (["base", "a", "a"], [("j1", "base", "a", LIMIT)], "defined twice"),
+         "no_limit": (["base", "a"], [("j1", "base", "a", "")], "needs <limit"),
+         "no_joint": (["base"], [], "no movable joint")}
+for name, (links, joints, needle) in urdfs.items():
+    (B / "robots" / "urdf" / f"{name}.urdf").write_text(f'<robot name="{name}">' + "".join(LINK.format(n) for n in links) + "".join(JOINT.format(*j) for j in joints) + "</robot>\n")
+    robot(f"urdf_{name}", f"system: urdf\nurdf: urdf/{name}.urdf\ndt: 0.1\nstate: [q, dq]\ncontrols: {{tau: {{low: -1, high: 1}}}}\ninit: {{low: [0, 0], high: [0.1, 0]}}\nsignals:\n  p: {{map: link_position, link: a}}\n", "urdf", needle)
 case("robot-directory", ["check", "traces_ok/p.stl", "--robot", "robots"], ["robots", "directory"])
 case("robot-traversal-name", ["check", "traces_ok/p.stl", "--robot", "../../../etc/passwd"], ["passwd"])
 
