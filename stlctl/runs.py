@@ -70,6 +70,17 @@ def git_commit() -> str:
     return "unknown"
 
 
+EVAL_KEYS = {"success_rate", "unsafe_rate", "mean_robustness", "episodes", "estops"}  # per mode in eval.json
+
+
+def read_json(path: Path, fix: str) -> Any:
+    """A run directory's JSON file; a damaged one is a RunDirError naming it and how to ``fix`` it."""
+    try:
+        return json.loads(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise RunDirError(f"{path} is damaged ({type(exc).__name__}: {exc}); {fix}") from None
+
+
 def default_run_name(spec_name: str, robot_name: str, seed: int) -> str:
     """``<date>-<time>_<spec>_<robot>_s<seed>``: one path component whatever the names hold."""
     from stlctl.runlock import safe_name
@@ -97,7 +108,14 @@ class CycleDir:
 
     def read_eval(self) -> dict[str, Any] | None:
         """The cycle's recorded evaluation (``eval.json``), or None before its eval step."""
-        return json.loads(self.eval_json.read_text()) if self.eval_json.exists() else None
+        if not self.eval_json.exists():
+            return None
+        d = read_json(self.eval_json, again := f"restore it or remove it (stlctl eval RUN --cycle {self.k} reruns it)")
+        ok = isinstance(d, dict) and isinstance(d.get("cycle"), int) and all(
+            isinstance(d[m], dict) and d[m].keys() >= EVAL_KEYS for m in ("cbf", "no_cbf") if m in d)
+        if not ok:
+            raise RunDirError(f"{self.eval_json} is damaged (not a cycle's evaluation: {json.dumps(d)[:60]}); {again}")
+        return d
 
 
 @dataclass
@@ -176,16 +194,17 @@ class RunDir:
     # ------------------------------------------------------------ metadata
     def config(self) -> dict[str, Any]:
         try:
-            return yaml.safe_load((self.path / "config.yaml").read_text()) or {}
-        except yaml.YAMLError as exc:
+            doc = yaml.safe_load((self.path / "config.yaml").read_text()) or {}
+        except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
             raise RunDirError(f"{self.path}/config.yaml is not valid YAML: {exc}") from None
+        if not isinstance(doc, dict):
+            raise RunDirError(f"{self.path}/config.yaml: expected a mapping at the top level, got {type(doc).__name__}")
+        return doc
 
     def state(self) -> dict[str, Any]:
-        try:
-            st = json.loads((self.path / "state.json").read_text())
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise RunDirError(f"{self.path}/state.json is unreadable: {exc}") from None
-        if not isinstance(st, dict) or not isinstance(st.get("done"), list):
+        st = read_json(self.path / "state.json", "restore it from a copy")
+        done = st.get("done") if isinstance(st, dict) else None
+        if not isinstance(done, list) or not all(isinstance(x, str) for x in done):
             raise RunDirError(f"{self.path}/state.json: expected an object with a list 'done' of finished steps, "
                               f"got {json.dumps(st)[:60]}")
         return st

@@ -240,3 +240,42 @@ def test_disk_full_during_resume_is_one_line(run_copy: Path) -> None:
     # and with the space back, the run finishes from where it stopped
     r = cli("train", "--resume", run_copy, "--cycles", "2")
     assert r.exit_code == 0, r.output
+
+
+REPORT, RESUME, EVAL, EXPORT = ["report"], ["train", "--resume"], ["eval", "--json"], ["export", "--out", "x"]
+DAMAGED = [  # (file, content, the commands that read it): each says so in one line, no traceback
+    ("cycles/001/eval.json", "{not json", [REPORT, RESUME]), ("cycles/001/eval.json", "{}", [REPORT, RESUME]),
+    ("cycles/001/eval.json", '{"cycle": 1, "cbf": {}}', [REPORT]), ("cycles/001/eval.json", b"\x80\x81", [REPORT]),
+    ("cycles/001/calibration.json", "{not json", [EVAL, EXPORT]),
+    ("cycles/001/calibration.json", '{"lam_rows": [1]}', [EVAL, EXPORT]),
+    ("config.yaml", b"\x80\x81", [REPORT, RESUME, EVAL]), ("config.yaml", "- a list", [REPORT, RESUME, EXPORT]),
+    ("state.json", '{"done": [5]}', [REPORT, RESUME, EVAL]),
+]
+
+
+@pytest.mark.parametrize(("name", "content", "commands"), DAMAGED, ids=[f"{n}={c!r:.12}" for n, c, _ in DAMAGED])
+def test_damaged_run_files_are_one_line_errors(run_copy: Path, name: str, content: str | bytes,
+                                               commands: list[list[str]]) -> None:
+    data = content if isinstance(content, bytes) else content.encode()
+    (run_copy / name).write_bytes(data)
+    for cmd in commands:
+        args = [cmd[0], run_copy, *[run_copy.parent / a if a == "x" else a for a in cmd[1:]]]
+        if cmd is RESUME:
+            args = [*cmd, run_copy]
+        r = cli(*args)
+        assert r.exit_code == 1 and "Traceback" not in r.output, (args, r.output)
+        assert name.split("/")[-1] in r.output, (args, r.output)
+    assert (run_copy / name).read_bytes() == data  # left as it was
+
+
+def test_a_truncated_config_is_refused_not_resumed_on_defaults(run_copy: Path) -> None:
+    """config.yaml cut short before its model/policy/cbf settings: resuming on the defaults would train a
+    different run (100 initial runs, 5 cycles) under the old one's name."""
+    cfg = run_copy / "config.yaml"
+    text = cfg.read_text()
+    cfg.write_text(text[: text.index("  model:")])
+    before = sorted(p.name for p in (run_copy / "data").iterdir())
+    for args in (["train", "--resume", run_copy, "--cycles", "2"], ["eval", run_copy]):
+        r = cli(*args)
+        assert r.exit_code == 1 and "config.yaml is damaged" in r.output and "model" in r.output, r.output
+    assert sorted(p.name for p in (run_copy / "data").iterdir()) == before

@@ -28,6 +28,7 @@ from stlctl.atomic import atomic_write_text
 from stlctl.loop.context import RunContext
 from stlctl.loop.controller import cycle_filter
 from stlctl.loop.rundata import RunData
+from stlctl.runs import read_json
 from stlctl.safety.calibration import normalised_scores, row_lambdas
 from stlctl.safety.cbf import CBFFilter
 
@@ -80,7 +81,7 @@ class OwnRunScores:
 def prior_lambdas(ctx: RunContext, k: int, filt: CBFFilter) -> np.ndarray:
     """The lambdas cycle ``k`` started its collection with (the model step's, or ``cbf.lam``)."""
     p = ctx.run.cycle(k).calibration
-    doc = json.loads(p.read_text()) if p.exists() else {}
+    doc = read_json(p, "restore it from a copy (it holds the cycle's filter margins)") if p.exists() else {}
     prior = doc.get("prior_lam_rows", doc.get("lam_rows"))  # a resumed collection already raised them
     return np.asarray(prior, float) if prior is not None else np.array(filt.lam_rows, float)
 

@@ -20,8 +20,10 @@ from stlctl.learn.policy import LSTMPolicy
 from stlctl.loop.config import TrainConfig, from_dict
 from stlctl.loop.seeds import Seeds
 from stlctl.robots.descriptor import RobotSpec, load_robot
-from stlctl.runs import RunDir
+from stlctl.runs import RunDir, RunDirError
 from stlctl.spec import Spec, load_spec
+
+TRAIN_SECTIONS = ("seed", "cycles", "explore", "model", "policy", "improve", "cbf")  # in every run's config.yaml
 
 
 class Progress(Protocol):
@@ -49,7 +51,12 @@ class RunContext:
         """A run directory with the spec, descriptor and settings it was created with."""
         run = RunDir.open(path)
         robot = load_robot(run.path / "robot.yaml")
-        cfg = from_dict(run.config().get("train", {}), f"{run.path / 'config.yaml'}: train")
+        train = run.config().get("train")
+        missing = [k for k in TRAIN_SECTIONS if not isinstance(train, dict) or k not in train]
+        if missing:  # every run records all its settings: resuming on defaults would change the run quietly
+            raise RunDirError(f"{run.path / 'config.yaml'} is damaged: its train: section lacks {', '.join(missing)}; "
+                              "restore the file from a copy")
+        cfg = from_dict(train, f"{run.path / 'config.yaml'}: train")
         spec = load_spec(run.path / "spec.stl", robot, max_steps=cfg.run_steps or None)
         return cls(run, spec, robot, cfg, progress)
 

@@ -12,7 +12,6 @@ moment-matched dropout uncertainty, with cycle ``k``'s calibrated per-row lambda
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -22,6 +21,7 @@ import numpy as np
 
 from stlctl.learn.policy import FastPolicy, LSTMPolicy
 from stlctl.loop.episode import Nominal
+from stlctl.runs import RunDirError, read_json
 from stlctl.safety import CBFFilter
 
 if TYPE_CHECKING:
@@ -125,5 +125,11 @@ def calibrated_lambdas(ctx: RunContext, k: int) -> np.ndarray | None:
     p = ctx.run.cycle(k).calibration
     if not ctx.cfg.cbf.calibrate or not p.exists():
         return None
-    lam = json.loads(p.read_text()).get("lam_rows")  # runs before format 2 stored a state scale
-    return None if lam is None else np.asarray(lam, dtype=np.float64)
+    doc = read_json(p, "restore it from a copy (it holds the margins of the cycle's safety filter)")
+    lam = doc.get("lam_rows") if isinstance(doc, dict) else "?"  # runs before format 2 stored a state scale
+    if lam is None:
+        return None
+    try:
+        return np.asarray(lam, dtype=np.float64).reshape(len(ctx.spec.barriers))
+    except (TypeError, ValueError):
+        raise RunDirError(f"{p}: lam_rows is not one number per safety row ({len(ctx.spec.barriers)})") from None
