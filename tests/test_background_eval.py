@@ -104,3 +104,14 @@ def test_a_user_error_behind_is_a_user_error(tmp_path: Path, monkeypatch: pytest
     assert not mp.active_children()
     done = json.loads((path / "state.json").read_text())["done"]
     assert "eval:1" not in done and "policy:2" in done  # training went on; the evaluation stays to do
+
+
+def test_a_sweep_trial_keeps_to_its_one_core(tmp_path: Path) -> None:
+    """A sweep runs one trial per core: no background evaluation unless the sweep's settings ask."""
+    from stlctl.api.sweep import run_trial
+    from stlctl.loop.sweep import Trial
+
+    res = run_trial(str(tmp_path), Trial("t", str(SPEC), 0), "unicycle", {**TINY, "eval_workers": 1})
+    assert res["status"] == "done", res
+    steps = eval_steps(tmp_path / "t")
+    assert sorted(steps) == [1, 2] and not any("overlapped" in m for m in steps.values())

@@ -16,6 +16,7 @@ needs stlctl installed and the output folder on a shared file system: docs/scale
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import os
 import time
@@ -102,6 +103,8 @@ def run_trial(out: str, trial: Trial, robot: str, base: dict[str, Any]) -> Resul
             ctx = resume_run(run_dir)
         else:
             ctx = training.new_run(Path(trial.spec), robot, run_dir, trial.overrides(base))
+        if "eval_overlap" not in base:  # one trial = one core: no second process beside the training
+            ctx = dataclasses.replace(ctx, cfg=dataclasses.replace(ctx.cfg, eval_overlap=False))
         training.train(ctx)
         res.update(status="done", resumed=state == "partial", last=_last_eval(run_dir))
     except UserError as exc:
@@ -171,7 +174,8 @@ def run_sweep(out: Path, trials: list[Trial], robot: str, base: dict[str, Any] |
               backend: str = "ray", address: str | None = None, workers: int | None = None,
               on_result: Callable[[Trial, Result], None] | None = None) -> dict[str, Result]:
     """Run (or skip, or resume) every trial under ``out``; the manifest is rewritten after each one.
-    ``base`` (nested like ``--set``) applies to every trial, with ``eval_workers: 1`` by default.
+    ``base`` (nested like ``--set``) applies to every trial, with ``eval_workers: 1`` by default
+    (and no background evaluation unless ``base`` sets ``eval_overlap``: one process per trial).
     Returns ``{trial name: result}``; failed trials have ``status == "failed"`` and an ``error``."""
     if backend not in ("ray", "local"):
         raise SweepError(f"--backend {backend!r}: expected ray or local")
