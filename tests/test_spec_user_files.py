@@ -75,7 +75,7 @@ def test_seconds_beyond_any_step_count_are_an_interval_error() -> None:
 
 @pytest.mark.parametrize("semantics", ["classical", "sound", "lse"])
 @pytest.mark.parametrize("task,want", [("true", 1e6), ("false", -1e6), ("F[0, 3] true", 1e6),
-                                       ("G[0, 2] (1 > 2)", -1e6)])
+                                       ("G[0, 2] (1 > 2)", -1.0), ("1 >= 1", 0.0)])
 def test_monitor_a_formula_that_reads_no_signal(tmp_path: Path, semantics: str, task: str, want: float) -> None:
     spec = tmp_path / "s.stl"
     spec.write_text(f"task = {task}\n")
@@ -83,7 +83,8 @@ def test_monitor_a_formula_that_reads_no_signal(tmp_path: Path, semantics: str, 
     csv.write_text("x\n1\n2\n3\n4\n")
     r = runner.invoke(app, ["monitor", str(spec), str(csv), "--json", "--semantics", semantics])
     assert r.exit_code == 0, r.output  # was a traceback (exit 70): no signal to take the length from
-    assert json.loads(r.output)[0]["robustness"] == pytest.approx(want)
+    tol = 0.2 if semantics == "lse" else 1e-9  # logsumexp over the window adds ln(3) / 10
+    assert json.loads(r.output)[0]["robustness"] == pytest.approx(want, abs=tol)
 
 
 def test_min_and_max_of_one_scalar_are_that_scalar() -> None:
@@ -96,3 +97,18 @@ def test_min_and_max_of_one_scalar_are_that_scalar() -> None:
             want = 0.5 if sem == "classical" else None
             got = compile_formula(f, sem)(sig).item()
             assert got == pytest.approx(want) if want is not None else got > 0
+
+
+@pytest.mark.parametrize("text,want", [
+    # x = [3, 2, 5]: G[0,2] (x >= 0) is 2; a comparison of constants is its difference, as in rtamt
+    ("task = G[0, 2] (x >= 0) and 1 < 2", 1.0),  # was 2: '1 < 2' folded to true (+1e6)
+    ("task = G[0, 2] (x >= 0) or 2 > 5", 2.0),
+    ("task = G[0, 2] (x >= 0) or 5 > 2", 3.0),  # was +1e6: 'true' absorbed the whole 'or'
+    ("const a = 0.5\ntask = F[0, 2] (x > 4 and a <= 1)", 0.5),
+    ("task = 2 > 5 -> x > 10", 3.0),
+])
+def test_a_comparison_of_constants_has_the_robustness_of_a_predicate(text: str, want: float) -> None:
+    f = parse_spec(text, "t.stl").formula
+    x = np.array([3.0, 2.0, 5.0])
+    assert fastmon.robustness(f, {"x": x}) == pytest.approx(want)
+    assert compile_formula(f)({"x": torch.as_tensor(x)[None, :, None]}).item() == pytest.approx(want)

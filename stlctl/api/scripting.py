@@ -63,17 +63,19 @@ def fast_monitor(spec_path: Path, paths: list[Path], dt: float | None = None,
         if np.isnan(rho):
             raise TraceError(f"{tr.path}: the robustness is undefined (NaN) on this trace: an operation of the "
                              "spec, such as 0/0 or a negative number to a fractional power, has no value here")
-        holds = rho > 0 if rho != 0 else _verdict(spec.formula, sig, strict_until)
+        holds = rho > 0 if rho != 0 else _verdict(spec.formula, sig, strict_until, tr.length)
         out.append(TraceResult(tr.path, tr.length, rho, bool(holds), rho == 0))
     return out
 
 
-def _verdict(formula: Any, sig: dict[str, Any], strict_until: bool) -> bool:
+def _verdict(formula: Any, sig: dict[str, Any], strict_until: bool, length: int) -> bool:
     import torch  # only for a trace that touches a threshold exactly
 
     from stlctl.spec.verdict import satisfied
 
     t = {k: torch.as_tensor(v, dtype=torch.float64).reshape(1, v.shape[0], -1) for k, v in sig.items()}
+    if not t:  # a formula that reads no signal (1 >= 1): the engine takes B and T from a stand-in
+        t = {"": torch.zeros(1, length, 1, dtype=torch.float64)}
     return bool(satisfied(formula, t, strict_until)[0])
 
 

@@ -230,8 +230,8 @@ class Builder(TermRules):
         lhs = V.need_scalar(ch[0], pos, f"left of '{op}'")
         rhs = V.need_scalar(ch[2], pos, f"right of '{op}'")
         mu = V.binop("-", lhs, rhs, pos) if op in (">=", ">") else V.binop("-", rhs, lhs, pos)
-        if isinstance(mu, Num):
-            return BoolConst(mu.value > 0 or (mu.value == 0 and op in (">=", "<=")), pos=pos)
+        # A comparison of constants stays a predicate: its robustness is the difference (1 > 2 is
+        # -1, as rtamt and the standard semantics have it), not the +-1e6 of 'true' / 'false'.
         return Predicate(mu, lhs, op, rhs, pos=pos)
 
     def in_region(self, meta: Any, ch: list[Any], negated: bool = False) -> Formula:
