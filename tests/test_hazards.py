@@ -166,6 +166,34 @@ def test_a_second_writer_is_refused_and_a_dead_writers_lock_taken_over(run_copy:
     release(run_copy)
 
 
+def test_eval_records_its_step_only_while_no_one_else_writes(run_copy: Path) -> None:
+    """``stlctl eval`` records the cycle's evaluation when it is the run's next step; while a trainer
+    holds the run it evaluates and records nothing (two processes marking steps in one state.json
+    would drop each other's marks), and once the run is free it records as before."""
+    import json
+
+    from stlctl.runlock import release
+
+    state = json.loads((run_copy / "state.json").read_text())
+    state["done"].remove("eval:1")  # the run's next step is cycle 1's evaluation
+    (run_copy / "state.json").write_text(json.dumps(state))
+    (run_copy / "cycles" / "001" / "eval.json").unlink()
+    before = (run_copy / "state.json").read_text()
+    holder = _hold_in_subprocess(run_copy)
+    try:
+        r = cli("eval", run_copy)
+        assert r.exit_code == 0 and "recorded as step" not in r.output, r.output
+        assert (run_copy / "state.json").read_text() == before
+        assert not (run_copy / "cycles" / "001" / "eval.json").exists()
+    finally:
+        holder.kill()
+        holder.wait()
+    r = cli("eval", run_copy)
+    release(run_copy)
+    assert r.exit_code == 0 and "recorded as step eval:1" in r.output, r.output
+    assert "eval:1" in json.loads((run_copy / "state.json").read_text())["done"]
+
+
 def test_resume_of_a_finished_run_writes_nothing(run_copy: Path) -> None:
     from stlctl.runlock import release
 

@@ -111,7 +111,8 @@ def evaluate_run(ctx: RunContext, cycle: int | None = None, episodes: int | None
 
     When that is exactly the run's next planned step (its cycle's evaluation, with the run's own
     number of episodes), it is recorded as that step (``eval.json``, plots, the step marked done),
-    so the single-step commands can carry a run through every cycle; otherwise nothing is written.
+    so the single-step commands can carry a run through every cycle; otherwise (or while another
+    process holds the run's lock, e.g. a ``train`` of it) nothing is written.
     Returns the evaluation and whether it was recorded."""
     from stlctl.loop.steps import evaluate_cycle
 
@@ -122,11 +123,24 @@ def evaluate_run(ctx: RunContext, cycle: int | None = None, episodes: int | None
     k = ctx.trained_cycle(cycle)
     episodes = episodes or ctx.cfg.eval_episodes
     todo = pending(ctx)
-    if todo and todo[0] == Step("eval", k) and episodes == ctx.cfg.eval_episodes:
+    if (todo and todo[0] == Step("eval", k) and episodes == ctx.cfg.eval_episodes and _locked(ctx)
+            and pending(ctx)[:1] == [Step("eval", k)]):  # still the next step once locked
         recorded: list[CycleEval] = []
         advance(ctx, ("eval",), 1, on_eval=recorded.append)
         return recorded[0], True
     return evaluate_cycle(ctx, k, episodes)[0], False
+
+
+def _locked(ctx: RunContext) -> bool:
+    """Take the run's lock to record a step; False (evaluate, record nothing) while a trainer holds
+    it: two processes marking steps in one state.json would drop each other's marks."""
+    from stlctl.runlock import RunInUseError, hold
+
+    try:
+        hold(ctx.run.path)
+    except RunInUseError:
+        return False
+    return True
 
 
 def cycle_table(ctx: RunContext) -> str:

@@ -155,7 +155,8 @@ def eval_cmd(
                                                  "recorded as the run's step).")] = None,
 ) -> None:
     """Success / unsafe / mean robustness on the system, with and without the CBF filter. When this is
-    the run's next step (the cycle's evaluation with the run's number of episodes), it is recorded as it."""
+    the run's next step (the cycle's evaluation with the run's number of episodes), it is recorded as it
+    (unless another command is writing the run)."""
     with boundary(run_dir):
         from stlctl.api import training as api
 
