@@ -4,8 +4,9 @@
   process: ``train``, ``collect``, ``train-model`` and ``train-policy`` hold it while they write;
   ``report`` reads without it, and ``eval`` takes it only to record a cycle's evaluation as the
   run's step (while another process holds it, eval records nothing). A second writer is refused
-  with "RUN is in use by pid N". The kernel drops a flock when its holder dies (even by ``kill -9``), so a lock file left by a
-  dead process is simply taken over; the pid written into it is only for the message.
+  with "RUN is in use by pid N". The kernel drops a flock when its holder dies (even by ``kill
+  -9``), so a lock file left by a dead process is simply taken over; the pid written into it is
+  only for the message.
 * :func:`safe_name` turns a spec or robot name into one path component (a descriptor's
   ``name: "x/../../../victim"`` must not steer the default run path out of ``runs/``).
 * :func:`refuse_symlinks` refuses a run directory with symbolic links inside it (a planted
