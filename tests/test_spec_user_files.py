@@ -112,3 +112,22 @@ def test_a_comparison_of_constants_has_the_robustness_of_a_predicate(text: str, 
     x = np.array([3.0, 2.0, 5.0])
     assert fastmon.robustness(f, {"x": x}) == pytest.approx(want)
     assert compile_formula(f)({"x": torch.as_tensor(x)[None, :, None]}).item() == pytest.approx(want)
+
+
+@pytest.mark.parametrize("inner,found", [("p.x >= 0 or p.y >= 0", "found 'or'"), ("false", "found 'false'"),
+                                         ("G[0, 2] (p.x >= 0)", "found a G inside the G"),
+                                         ("p.x >= 0 -> p.y >= 0", "found '->'")])
+def test_a_safety_conjunct_names_what_it_found_in_spec_words(inner: str, found: str) -> None:
+    from stlctl.spec.errors import SafetyClassError
+
+    with pytest.raises(SafetyClassError) as info:  # was the class name: 'found boolconst', 'found always'
+        parse_spec(f"task = F[0, 3] p.x > 1\nsafety = G[0, 9] ({inner})", "t.stl", {"p": 2})
+    assert info.value.message.endswith(found)
+
+
+def test_check_of_a_formula_that_reads_no_signal_says_none(tmp_path: Path) -> None:
+    spec = tmp_path / "s.stl"
+    spec.write_text("task = true\n")
+    r = runner.invoke(app, ["check", str(spec), "--robot", "unicycle"])
+    assert r.exit_code == 0, r.output
+    assert "signals: none" in r.output  # was an empty "signals: " line with a robot

@@ -56,7 +56,7 @@ def check(
         used = sorted(s.signals)
         dims = c.signal_dims
         if dims is not None:
-            out.print("signals: " + ", ".join(f"{n} ({dims[n]})" if dims[n] > 1 else n for n in used))
+            out.print("signals: " + (", ".join(f"{n} ({dims[n]})" if dims[n] > 1 else n for n in used) or "none"))
         else:
             out.print("signals: " + (", ".join(used) or "none") + "  (no robot: free names are scalar signals)")
         if s.barriers:

@@ -276,7 +276,9 @@ def _predicates(f: Formula, conj: Formula) -> Sequence[Predicate | InRegion]:
         return [f]
     if isinstance(f, And):  # G (x and y) == G x and G y
         return [p for c in f.children for p in _predicates(c, conj)]
+    found = {"Or": "'or'", "Not": "'not'", "Implies": "'->'", "Always": "a G inside the G", "Eventually": "F",
+             "Until": "U", "BoolConst": f"'{str(getattr(f, 'value', '')).lower()}'"}.get(type(f).__name__, "")
     raise SafetyClassError(f"inside G[{conj.a},{conj.b}] a safety conjunct needs a predicate, found "  # type: ignore[attr-defined]
-                           f"{type(f).__name__.lower()}", f.pos,
+                           f"{found or type(f).__name__.lower()}", f.pos,
                            "write safety as G[a,b] (b(signals) >= 0) and ...; temporal or boolean structure "
                            "other than 'and' belongs in 'task'")
