@@ -54,9 +54,11 @@ LEGACY = np.load(Path(__file__).parent / "fixtures" / "baxter_legacy.npz")
 
 
 def test_signals_identical_to_the_dedicated_module(robot):
+    # identical to the last bits a CPU's float64 kernels round: bit for bit on the Intel Xeon the
+    # fixture was written on, 1 ulp (1.1e-16 m) apart in 5 of 600 numbers on an AMD EPYC
     sig = robot.signals_of(torch.as_tensor(LEGACY["x"]))
-    np.testing.assert_allclose(sig["p"].numpy(), LEGACY["p"], rtol=0, atol=0)
-    np.testing.assert_allclose(sig["tilt"].numpy(), LEGACY["tilt"], rtol=0, atol=0)
+    np.testing.assert_allclose(sig["p"].numpy(), LEGACY["p"], rtol=0, atol=1e-14)
+    np.testing.assert_allclose(sig["tilt"].numpy(), LEGACY["tilt"], rtol=0, atol=1e-14)
 
 
 def test_dynamics_identical_to_the_dedicated_module(arm):
