@@ -233,15 +233,18 @@ class RunDir:
             os.fsync(fh.fileno())
 
     def metrics(self) -> list[dict[str, Any]]:
+        """The records of metrics.jsonl; a torn or damaged line (not a JSON object, not UTF-8, a step
+        without its name and seconds) is skipped: the file is a log, never a reason to fail."""
         p = self.path / "metrics.jsonl"
-        if not p.exists():
-            return []
         out = []
-        for line in p.read_text().splitlines():
+        for line in (p.read_bytes().decode("utf-8", "replace") if p.exists() else "").splitlines():
             try:
-                out.append(json.loads(line))
+                rec = json.loads(line)
             except json.JSONDecodeError:
                 continue
+            if isinstance(rec, dict) and (rec.get("event") != "step" or isinstance(rec.get("step"), str)
+                                          and isinstance(rec.get("seconds"), int | float)):
+                out.append(rec)
         return out
 
     # ------------------------------------------------------------ data
@@ -291,10 +294,6 @@ class RunDir:
 
 
 def _jsonable(x: Any) -> Any:
-    if isinstance(x, (np.floating, np.integer)):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, Path):
-        return str(x)
-    return str(x)
+    if isinstance(x, (np.floating, np.integer, np.ndarray)):
+        return x.tolist()  # a numpy scalar's tolist() is the Python number
+    return str(x)  # paths and anything else

@@ -296,6 +296,21 @@ def test_damaged_run_files_are_one_line_errors(run_copy: Path, name: str, conten
     assert (run_copy / name).read_bytes() == data  # left as it was
 
 
+@pytest.mark.parametrize("junk", [b"\x80\x81\n", b"5\n[1]\n", b'{"event": "step"}\n',
+                                  b'{"event": "step", "step": "model", "seconds": "x"}\n'])
+def test_damaged_metrics_lines_are_skipped(run_copy: Path, junk: bytes) -> None:
+    """metrics.jsonl is a log: a damaged line is skipped like a torn one, the rest still reported."""
+    import json
+
+    with open(run_copy / "metrics.jsonl", "ab") as fh:
+        fh.write(junk)
+    r = cli("report", run_copy)
+    assert r.exit_code == 0 and "Traceback" not in r.output and "wall time: init" in r.output, r.output
+    r = cli("report", run_copy, "--json")
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)[0]["wall_seconds"]["model"] > 0
+
+
 def test_a_truncated_config_is_refused_not_resumed_on_defaults(run_copy: Path) -> None:
     """config.yaml cut short before its model/policy/cbf settings: resuming on the defaults would train a
     different run (100 initial runs, 5 cycles) under the old one's name."""
