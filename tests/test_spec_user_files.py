@@ -131,3 +131,11 @@ def test_check_of_a_formula_that_reads_no_signal_says_none(tmp_path: Path) -> No
     r = runner.invoke(app, ["check", str(spec), "--robot", "unicycle"])
     assert r.exit_code == 0, r.output
     assert "signals: none" in r.output  # was an empty "signals: " line with a robot
+
+
+@pytest.mark.parametrize("steps", ["0", "-1"])
+def test_check_refuses_a_run_of_no_steps_as_usage(tmp_path: Path, steps: str) -> None:
+    spec = tmp_path / "s.stl"
+    spec.write_text("task = x > 0\n")  # horizon 0: --steps -1 passed, and G[0,3] blamed the formula
+    r = runner.invoke(app, ["check", str(spec), "--steps", steps])
+    assert r.exit_code == 2, r.output

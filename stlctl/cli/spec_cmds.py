@@ -25,7 +25,7 @@ def check(
     spec: Annotated[Path, typer.Argument(help="The .stl file, or a spec's name (stlctl specs lists them).")],
     robot: RobotOpt = None,
     dt: DtOpt = None,
-    steps: Annotated[int | None, typer.Option(help="Steps in a run; an error if the horizon is longer "
+    steps: Annotated[int | None, typer.Option(min=1, help="Steps in a run; an error if the horizon is longer "
                                                    "(default: the robot's run_steps).")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of the tree and tables.")] = False,
 ) -> None:
