@@ -11,14 +11,16 @@ import numpy as np
 import pytest
 import torch
 
+from stlctl.errors import UserError
 from stlctl.learn.model import DynamicsModel
 from stlctl.loop.config import from_dict, resolve, to_dict
 from stlctl.loop.controller import SafeController
 from stlctl.loop.episode import Exploration, run_episode
 from stlctl.loop.evaluate import evaluate
-from stlctl.loop.parallel import EvaluationWorkerError, worker_count
+from stlctl.loop.parallel import EvaluationUserError, EvaluationWorkerError, worker_count
 from stlctl.loop.seeds import episode_seeds
 from stlctl.robots.descriptor import load_robot
+from stlctl.robots.user_system import UserSystemError
 from stlctl.safety import CBFConfig, CBFFilter
 from stlctl.settings import parse_sets
 from stlctl.spec import load_spec
@@ -101,6 +103,8 @@ class Boom:
         if t == 3:
             if self.how == "die":
                 os._exit(3)  # a worker killed without a word (segfault, OOM killer)
+            if self.how == "user":  # as a user's system that returns NaN in a worker
+                raise UserSystemError("system mine:Arm: step returned a non-finite state [nan, 0.0]")
             raise ValueError("boom in the filter")
         return u, {}
 
@@ -109,6 +113,16 @@ class Boom:
 def test_a_failing_worker_raises_in_the_parent(setup, how: str, match: str) -> None:
     with pytest.raises(EvaluationWorkerError, match=match):
         run(setup, 2, make_filter=lambda: Boom(how))
+    assert not mp.active_children()
+
+
+def test_a_user_error_in_a_worker_stays_a_user_error(setup) -> None:
+    """It was an EvaluationWorkerError with the worker's traceback: a bug report (exit 70) for what
+    is one error line (exit 1) when the same episode runs in this process."""
+    with pytest.raises(EvaluationUserError) as info:
+        run(setup, 2, make_filter=lambda: Boom("user"))
+    assert isinstance(info.value, UserError) and "Traceback" not in str(info.value)
+    assert str(info.value) == "system mine:Arm: step returned a non-finite state [nan, 0.0]"
     assert not mp.active_children()
 
 

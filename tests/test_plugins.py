@@ -139,6 +139,19 @@ def test_nan_step_at_load_and_while_running(tmp_path: Path) -> None:
             system.step(np.zeros(1))
 
 
+def test_an_exception_while_running_is_the_users_error(tmp_path: Path) -> None:
+    """It reached the CLI as a bare RuntimeError: "This is a bug in stlctl" (exit 70)."""
+    src = GOOD.replace("Mass.seen.append(np.array(u))", "Mass.seen.append(np.array(u))\n"
+                       "        if len(Mass.seen) > 3:\n            raise RuntimeError('motor fault')")
+    system = load_robot(write(tmp_path, src)).make_system()
+    system.reset(np.zeros(2))
+    where = r"step\(u\) failed: RuntimeError: motor fault \(.*usersys_\d+\.py:\d+\)"
+    with pytest.raises(UserSystemError, match=where) as info:
+        for _ in range(5):
+            system.step(np.zeros(1))
+    assert isinstance(info.value.__cause__, RuntimeError)  # the original, with its traceback, for the API
+
+
 def test_import_error_in_the_users_module_is_one_clear_message(tmp_path: Path) -> None:
     path = write(tmp_path, "import no_such_package_xyz\n")
     msg = str(error_of(path))
@@ -180,7 +193,20 @@ def test_close_failure_and_sys_exit_are_descriptor_errors(tmp_path: Path) -> Non
     exiting = GOOD.replace("self.dt = robot.dt", "raise SystemExit(3)")
     assert "construction failed: SystemExit: 3" in str(error_of(write(tmp_path, exiting)))
     both = closing.replace("self.x = np.array(x0, dtype=float)", "raise ValueError('no reset')")
-    assert "the first reset/step failed: ValueError: no reset" in str(error_of(write(tmp_path, both)))
+    assert "reset(x0) failed: ValueError: no reset" in str(error_of(write(tmp_path, both)))
+
+
+def test_render_failures_are_user_errors(tmp_path: Path) -> None:
+    """A render() that raises was a bug report (exit 70); one that writes nothing made `robots show`
+    print "wrote x.png" for a file that is not there."""
+    from stlctl.api.specs import render_scene
+
+    raising = GOOD + "    def render(self, path, regions, width, height):\n        raise RuntimeError('no display')\n"
+    with pytest.raises(UserSystemError, match=r"render failed: RuntimeError: no display \(.*usersys_\d+\.py:\d+\)"):
+        render_scene(write(tmp_path, raising), tmp_path / "x.png")
+    silent = GOOD + "    def render(self, path, regions, width, height):\n        pass\n"
+    with pytest.raises(UserSystemError, match="wrote no file at"):
+        render_scene(write(tmp_path, silent), tmp_path / "x.png")
 
 
 def test_bad_signal_maps(tmp_path: Path) -> None:

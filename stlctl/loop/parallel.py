@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from stlctl.errors import UserError
 from stlctl.loop.episode import Agent, Episode, emergency_stop, run_episode
 from stlctl.loop.seeds import episode_seeds
 from stlctl.robots.descriptor import RobotSpec
@@ -39,6 +40,11 @@ MAX_AUTO_WORKERS = 4  # beyond this the fork and per-worker setup (filter, solve
 
 class EvaluationWorkerError(RuntimeError):
     """An evaluation worker raised (the message carries its traceback) or died without reporting."""
+
+
+class EvaluationUserError(UserError):
+    """A user error raised in an evaluation worker (a user's system returned a NaN state), with the
+    worker's message: one line, as when the same episode runs in this process."""
 
 
 @dataclass
@@ -160,6 +166,9 @@ def _worker(lo: int, hi: int, conn: Connection) -> None:
             system.close()
         conn.send(("done",))
         code = 0
+    except UserError as exc:
+        with contextlib.suppress(Exception):
+            conn.send(("user", str(exc)))
     except BaseException:  # everything goes back to the parent, which raises
         with contextlib.suppress(Exception):
             conn.send(("error", traceback.format_exc()))
@@ -199,6 +208,8 @@ def _run_forked(job: EvalJob, workers: int, store: Callable[[str, int, Episode],
                     store(msg[1], msg[2], msg[3])
                 elif msg[0] == "done":
                     del pending[conn]
+                elif msg[0] == "user":
+                    raise EvaluationUserError(msg[1])
                 else:
                     raise EvaluationWorkerError(f"evaluation of episodes {lo}..{hi - 1} failed in a worker "
                                                 f"process:\n{msg[1]}")

@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import inspect
 import traceback
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -60,7 +61,18 @@ class UserSystem(System):
     def __init__(self, robot: Any) -> None:
         super().__init__(robot)
         self.n = robot.n_state
-        self.inner = self.user_cls(robot)
+        self.inner = self._user("construction", self.user_cls, robot)
+
+    def _user(self, what: str, fn: Callable[..., Any], *args: Any) -> Any:
+        """``fn(*args)`` in the user's code. What it raises is the user's, not stlctl's: a
+        UserSystemError naming the system, the call and the user's line (one line from the CLI, also
+        from an evaluation worker; the original exception is its ``__cause__``)."""
+        try:
+            return fn(*args)
+        except UserError:
+            raise
+        except (Exception, SystemExit) as exc:  # noqa: BLE001 - anything the user's code raises
+            raise UserSystemError(f"system {self.label}: {what} failed: {describe(exc)}") from exc
 
     def _state(self, value: Any, what: str) -> np.ndarray:
         try:
@@ -77,30 +89,33 @@ class UserSystem(System):
 
     def reset(self, x0: np.ndarray) -> np.ndarray:
         x0 = self._state(x0, "the initial state")
-        out = self.inner.reset(x0.copy())
+        out = self._user("reset(x0)", self.inner.reset, x0.copy())
         return x0 if out is None else self._state(out, "reset")
 
     def step(self, u: np.ndarray) -> np.ndarray:
-        return self._state(self.inner.step(self.clip(u)), "step")
+        return self._state(self._user("step(u)", self.inner.step, self.clip(u)), "step")
 
     def sample_initial_state(self, rng: np.random.Generator) -> np.ndarray:
         sampler = getattr(self.inner, "sample_initial_state", None)
         if sampler is None:
             return sample_init(self.robot.init, rng)
-        return self._state(sampler(rng), "sample_initial_state")
+        return self._state(self._user("sample_initial_state(rng)", sampler, rng), "sample_initial_state")
 
     def render(self, path: Path, regions: list[Any] | None = None, width: int = 960, height: int = 720) -> Path:
         draw = getattr(self.inner, "render", None)
         if draw is None:
             raise NotImplementedError(f"system {self.label} cannot render (it has no render(path, regions, "
                                       "width, height) method)")
-        out = draw(Path(path), regions or [], width, height)
-        return Path(path) if out is None else Path(out)
+        out = self._user("render", draw, Path(path), regions or [], width, height)
+        out = Path(path) if out is None else Path(out)
+        if not out.is_file():  # else `robots show` would report a file that is not there
+            raise UserSystemError(f"system {self.label}: render(path, ...) wrote no file at {out}")
+        return out
 
     def close(self) -> None:
         closer = getattr(self.inner, "close", None)
         if closer is not None:
-            closer()
+            self._user("close()", closer)
 
     # ------------------------------------------------------------ checks at load
     @classmethod
