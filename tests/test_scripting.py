@@ -215,6 +215,23 @@ def test_eval_out_keeps_episodes_that_monitor_reads_back(tiny_run: Path, tmp_pat
     assert run("report", tiny_run, "--episodes", tmp_path / "nothing").exit_code == 1
 
 
+def test_eval_out_and_report_episodes_refuse_bad_input(tiny_run: Path, tmp_path: Path) -> None:
+    """--out through a file, --episodes 0 with --out (refused without it), a damaged episodes.json:
+    one error line each (they were tracebacks, or an evaluation of the run's default size)."""
+    (tmp_path / "a_file").write_text("mine")
+    for args, needle in ((["--out", tmp_path / "a_file" / "sub"], "cannot create it"),
+                         (["--out", tmp_path / "ev", "--episodes", "0"], "--episodes must be at least 1")):
+        r = run("eval", tiny_run, *args)
+        assert r.exit_code == 1 and needle in r.output and "Traceback" not in r.output, r.output
+        assert "evaluate" not in r.output  # refused before any work
+    for doc in ("[]", '{"modes": []}', '{"modes": {"cbf": [1]}}', '{"modes": {"cbf": [{"episode": 0}]}}'):
+        (tmp_path / "bad").mkdir(exist_ok=True)
+        (tmp_path / "bad" / "episodes.json").write_text(doc)
+        for extra in ([], ["--json"]):
+            r = run("report", tiny_run, "--episodes", tmp_path / "bad", *extra)
+            assert r.exit_code == 1 and "not the episodes of stlctl eval --out" in r.output, (doc, r.output)
+
+
 def test_settings_and_eval_json_are_strict(tiny_run: Path) -> None:
     r = run("settings", "--robot", "point_mass", "--json")
     assert r.exit_code == 0, r.output

@@ -24,6 +24,7 @@ from stlctl.api.jsonout import dumps
 from stlctl.errors import UserError
 
 EPISODES = "episodes.json"
+ROW_KEYS = {"episode", "robustness", "satisfied", "unsafe", "estop_step", "csv"}  # what report --episodes shows
 
 
 def _columns(robot: Any, states: np.ndarray) -> tuple[list[str], np.ndarray]:
@@ -55,14 +56,22 @@ def _csv(names: list[str], values: np.ndarray) -> str:
     return buf.getvalue()
 
 
+def _make_out(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out}: exists and is not a directory")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError) as exc:  # a file on the way (a full disk is the boundary's)
+        raise UserError(f"--out {out}: cannot create it ({exc.strerror})") from None
+
+
 def write_episodes(spec: Any, robot: Any, evaluation: Any, out: Path, cycle: int) -> Path:
     """Write ``evaluation``'s episodes (a :class:`stlctl.loop.evaluate.Evaluation`) under ``out``."""
     from stlctl.atomic import atomic_write_text
     from stlctl.loop.evaluate import robustness_of
 
     out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out {out}: exists and is not a directory")
+    _make_out(out)
     steps = spec.horizon
     doc: dict[str, Any] = {"cycle": cycle, "spec": spec.source.name, "robot": robot.name, "horizon": steps,
                            "modes": {}}
@@ -99,8 +108,13 @@ def failed_episodes(directory: Path) -> list[dict[str, Any]]:
         raise UserError(f"{path}: no such file (write it with: stlctl eval RUN --out {directory})") from None
     except (OSError, ValueError) as exc:
         raise UserError(f"{path}: cannot read ({exc})") from None
+    modes = doc.get("modes") if isinstance(doc, dict) else None
+    if not isinstance(modes, dict) or not all(isinstance(rows, list) and all(
+            isinstance(r, dict) and r.keys() >= ROW_KEYS for r in rows) for rows in modes.values()):
+        raise UserError(f"{path}: not the episodes of stlctl eval --out (write it again with: stlctl eval RUN "
+                        f"--out {directory})")
     return [{**row, "mode": mode, "csv": str(Path(directory) / row["csv"])}
-            for mode, rows in doc.get("modes", {}).items() for row in rows if not row.get("satisfied")]
+            for mode, rows in modes.items() for row in rows if not row.get("satisfied")]
 
 
 def evaluate_to(ctx: Any, out: Path, cycle: int | None = None, episodes: int | None = None,
@@ -113,7 +127,12 @@ def evaluate_to(ctx: Any, out: Path, cycle: int | None = None, episodes: int | N
 
     if workers is not None:
         ctx = dataclasses.replace(ctx, cfg=dataclasses.replace(ctx.cfg, eval_workers=workers))
+    if episodes is not None and episodes < 1:
+        from stlctl.settings import SettingsError
+
+        raise SettingsError(f"--episodes must be at least 1, got {episodes}")
     k = ctx.trained_cycle(cycle)
+    _make_out(Path(out))  # before the work: a bad --out found after the evaluation wastes it
     rec, res = evaluate_cycle(ctx, k, episodes)
     write_episodes(ctx.spec, ctx.robot, res, out, k)
     return rec
