@@ -210,3 +210,9 @@ def missing_component(trace: Trace, spec_text: str, dims: dict[str, int], spec_p
             if not any(c in trace.columns for c in cands):
                 raise TraceError(f"{trace.path}: no column {' or '.join(cands)}, which {spec_path}:{n}:"
                                  f"{m.start() + 1} reads (columns: {', '.join(trace.columns)})")
+            if dims.get(name) == 1:  # a lone p.x column makes p a scalar, which has no component .x
+                col = next(c for c in cands if c in trace.columns)
+                raise TraceError(f"{trace.path}: {col} is the only column of {name!r}, so {name} is a scalar "
+                                 f"without components ({spec_path}:{n}:{m.start() + 1} reads one); add the "
+                                 f"columns of {name}'s other components, or name the column {name!r} and "
+                                 f"read it as {name}")

@@ -139,3 +139,15 @@ def test_check_refuses_a_run_of_no_steps_as_usage(tmp_path: Path, steps: str) ->
     spec.write_text("task = x > 0\n")  # horizon 0: --steps -1 passed, and G[0,3] blamed the formula
     r = runner.invoke(app, ["check", str(spec), "--steps", steps])
     assert r.exit_code == 2, r.output
+
+
+@pytest.mark.parametrize("column", ["p.x", "p[0]"])
+def test_a_lone_component_column_is_reported_against_the_csv(tmp_path: Path, column: str) -> None:
+    spec = tmp_path / "s.stl"
+    spec.write_text("task = G[0, 2] p.x > 0\n")
+    csv = tmp_path / "t.csv"
+    csv.write_text(f"{column}\n1\n2\n3\n")
+    r = runner.invoke(app, ["monitor", str(spec), str(csv)])
+    assert r.exit_code == 1, r.output
+    # was "s.stl:1:16: error: p is a scalar; it has no component .x", though the CSV names p.x
+    assert f"t.csv: {column} is the only column of 'p'" in " ".join(r.output.split())
