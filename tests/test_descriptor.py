@@ -75,6 +75,14 @@ def test_good_descriptors_load(tmp_path):
         system.close()
 
 
+def test_empty_optional_sections_are_absent(tmp_path):
+    """`scene:` or `params:` with nothing under it (YAML null) was "expected a mapping", and a null
+    description became the text "None"."""
+    data = {**GOOD, "description": None, "scene": None, "params": None, "train": None, "structure": None}
+    robot = load_robot(_write(tmp_path, data, "pm.yaml"))
+    assert (robot.description, robot.scene, robot.params, robot.train) == ("", {}, {}, {})
+
+
 def test_unknown_system(tmp_path):
     msg = _error(tmp_path, _edit(GOOD, "system", "hovercraft"))
     assert "system: unknown system 'hovercraft'" in msg

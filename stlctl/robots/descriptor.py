@@ -151,6 +151,9 @@ class _Validator:
         return self.raw[key]
 
     def robot(self) -> RobotSpec:
+        for key in ("name", "description", "structure", "scene", "params", "train"):
+            if key in self.raw and self.raw[key] is None:  # `scene:` with nothing under it: no scene
+                del self.raw[key]
         system = self.need("system")
         system_cls = _system_class(system, self.path)
         own = set(getattr(system_cls, "descriptor_keys", ()))
