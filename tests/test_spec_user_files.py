@@ -151,3 +151,18 @@ def test_a_lone_component_column_is_reported_against_the_csv(tmp_path: Path, col
     assert r.exit_code == 1, r.output
     # was "s.stl:1:16: error: p is a scalar; it has no component .x", though the CSV names p.x
     assert f"t.csv: {column} is the only column of 'p'" in " ".join(r.output.split())
+
+
+def test_the_python_api_takes_a_formula_that_reads_no_signal(tmp_path: Path) -> None:
+    import stlctl
+
+    path = tmp_path / "s.stl"
+    path.write_text("task = F[0, 2] true\n")
+    spec = stlctl.load_spec(path)
+    # was ValueError "no signals given": a given signal carries the batch size and length
+    assert spec.robustness({"x": np.zeros(4)}) == pytest.approx(1e6)
+    assert spec.robustness({"x": np.zeros((3, 4, 2))}).shape == (3,)
+    assert spec.satisfied({"x": np.zeros(4)}) is True
+    spec = stlctl.load_spec(path, robot="unicycle")  # states (T, 4) or (B, T, 4)
+    assert spec.robustness(np.zeros((4, 4))) == pytest.approx(1e6)
+    assert spec.robustness(np.zeros((2, 4, 4))).shape == (2,)

@@ -157,6 +157,10 @@ class Spec:
         import torch
 
         dims = self.signals
+        if not dims and isinstance(signals, Mapping) and signals:  # reads no signal (task = true): one
+            name, v = next(iter(signals.items()))                   # given signal carries B and T
+            shape = np.shape(v)
+            dims = {name: shape[-1] if len(shape) >= 2 else 1}
         if not isinstance(signals, Mapping):
             if len(dims) == 1:
                 signals = {next(iter(dims)): signals}
@@ -207,7 +211,7 @@ class Spec:
                                    f"got {tuple(x.shape)}")
         unbatched = x.ndim == 2
         sig = self.robot.signals_of(x[None] if unbatched else x)
-        sig = {k: sig[k] for k in self.signals}
+        sig = {k: sig[k] for k in self.signals} or dict(list(sig.items())[:1])  # one carries B, T if none is read
         self._check_length(sig)
         return sig, (is_torch, unbatched)
 
