@@ -358,3 +358,16 @@ def test_pybullet_warnings_stay_off_stdout(tmp_path, capfd):
             "init": {"low": [0.0] * 12, "high": [0.0] * 12}, "signals": {"q": {"slice": [0, 6]}}}
     load_robot(_write(tmp_path, data, "xarm.yaml")).make_system().close()
     assert capfd.readouterr().out == ""
+
+
+def test_a_urdf_pybullet_refuses_is_a_urdf_error_with_pybullet_s_reason(tmp_path):
+    """A collision mesh that is not there: PyBullet refuses the file. That was a pybullet.error
+    traceback at the first run, its reason printed on stdout."""
+    mesh = '<collision><geometry><mesh filename="meshes/nothere.stl"/></geometry></collision></link>'
+    (tmp_path / "toy.urdf").write_text(TOY.replace(f'{INERTIAL}</link>', f"{INERTIAL}{mesh}", 1))
+    data = {"system": "urdf", "urdf": "toy.urdf", "joints": ["j1"], "dt": 0.1, "state": ["q", "dq"],
+            "controls": {"u": {"low": -1, "high": 1}}, "init": {"low": [0.0, 0.0], "high": [0.1, 0.0]},
+            "signals": {"p": {"map": "link_position", "link": "tip"}}}
+    robot = load_robot(_write(tmp_path, data))
+    with pytest.raises(DescriptorError, match=r"urdf: PyBullet cannot load .*toy.urdf: .*cannot find 'meshes/noth"):
+        robot.make_system()

@@ -144,9 +144,10 @@ def signal_maps() -> dict[str, SignalMap]:
 
 
 @contextmanager
-def quiet_stdout(fds: tuple[int, ...] = (1, 2)) -> Iterator[None]:
+def quiet_stdout(fds: tuple[int, ...] = (1, 2), sink: int | None = None) -> Iterator[None]:
     """Keep C-level writes to these file descriptors off the terminal (PyBullet prints its build
-    time on import and ``argv[0]=`` on connect; Python-level redirection cannot catch them).
+    time on import and ``argv[0]=`` on connect; Python-level redirection cannot catch them), into
+    the file descriptor ``sink`` if given, else nowhere.
     Python exceptions still propagate and are printed after the descriptors are restored."""
     sys.stdout.flush()
     sys.stderr.flush()
@@ -155,7 +156,7 @@ def quiet_stdout(fds: tuple[int, ...] = (1, 2)) -> Iterator[None]:
     except OSError:  # no real descriptors (some embedded runners): nothing to silence
         yield
         return
-    devnull = os.open(os.devnull, os.O_WRONLY)
+    devnull = os.open(os.devnull, os.O_WRONLY) if sink is None else os.dup(sink)
     try:
         for fd in fds:
             os.dup2(devnull, fd)

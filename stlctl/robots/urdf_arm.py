@@ -29,6 +29,8 @@ joints that are not controlled are held by position motors at ``params.hold`` (d
 
 from __future__ import annotations
 
+import re
+import tempfile
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -79,13 +81,20 @@ class UrdfArm(System):
         c.setTimeStep(self.h)
         c.setGravity(0, 0, -float(params.get("gravity", 9.81)))
         base = ex["base"]
-        try:  # quietly: its warnings (bad inertia, missing meshes) would land in --json output on stdout
-            with quiet_stdout():
-                self.arm = c.loadURDF(str(ex["urdf"]), base["position"], c.getQuaternionFromEuler(base["rpy"]),
-                                      useFixedBase=True, flags=pb.URDF_USE_INERTIA_FROM_FILE)
-        except pb.error as exc:
-            self.close()
-            raise DescriptorError(robot.path, "urdf", f"PyBullet cannot load {ex['urdf']}: {exc}") from None
+        # PyBullet's warnings (bad inertias, missing meshes) go to a log, not to stdout, where they broke
+        # --json output; if the file does not load, they say why
+        with tempfile.TemporaryFile() as log:
+            try:
+                with quiet_stdout(sink=log.fileno()):
+                    self.arm = c.loadURDF(str(ex["urdf"]), base["position"], c.getQuaternionFromEuler(base["rpy"]),
+                                          useFixedBase=True, flags=pb.URDF_USE_INERTIA_FROM_FILE)
+            except pb.error as exc:
+                self.close()
+                log.seek(0)
+                text = re.sub(r"b3(?:Warning|Error)\[[^\]]*\]:?", " ", log.read().decode(errors="replace"))
+                said = " ".join(text.split())
+                raise DescriptorError(robot.path, "urdf", f"PyBullet cannot load {ex['urdf']}: {exc}"
+                                      + (f" ({said[:300]})" if said else "")) from None
         infos = [c.getJointInfo(self.arm, j) for j in range(c.getNumJoints(self.arm))]
         index = {i[1].decode(): i[0] for i in infos}
         self.links = {i[12].decode(): i[0] for i in infos}
