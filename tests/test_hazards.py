@@ -296,6 +296,32 @@ def test_damaged_run_files_are_one_line_errors(run_copy: Path, name: str, conten
     assert (run_copy / name).read_bytes() == data  # left as it was
 
 
+DATA_DAMAGE = {"states_width": lambda S, U, M: (S[:, :3], U, M), "controls_length": lambda S, U, M: (S, U[:-3], M),
+               "meta_not_object": lambda S, U, M: (S, U, "5"), "states_text": lambda S, U, M: (S.astype(str), U, M),
+               "states_1d": lambda S, U, M: (S[:, 0], U, M)}
+
+
+@pytest.mark.parametrize("damage", sorted(DATA_DAMAGE))
+def test_a_data_file_of_the_wrong_shape_is_named(run_copy: Path, damage: str) -> None:
+    """A system-run file readable as npz but not shaped as stlctl writes it (replaced or edited by hand)
+    is named in one line by the commands that read data/ (it was a numpy/torch traceback)."""
+    import io
+
+    import numpy as np
+
+    path = run_copy / "data" / "run-00000.npz"
+    with np.load(path) as z:
+        S, U, M = DATA_DAMAGE[damage](z["states"], z["controls"], str(z["meta"]))
+    buf = io.BytesIO()
+    np.savez(buf, states=S, controls=U, meta=M)
+    path.write_bytes(buf.getvalue())
+    (run_copy / "collection.json").unlink()  # so that report counts the collected runs from data/
+    for args in (["train", "--resume", run_copy, "--cycles", "2"], ["report", run_copy]):
+        r = cli(*args)
+        assert r.exit_code == 1 and "Traceback" not in r.output and "run-00000.npz" in r.output, (args, r.output)
+    assert path.read_bytes() == buf.getvalue()
+
+
 @pytest.mark.parametrize("junk", [b"\x80\x81\n", b"5\n[1]\n", b'{"event": "step"}\n',
                                   b'{"event": "step", "step": "model", "seconds": "x"}\n'])
 def test_damaged_metrics_lines_are_skipped(run_copy: Path, junk: bytes) -> None:

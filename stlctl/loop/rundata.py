@@ -8,6 +8,8 @@ file order, so the transitions and their held-out mask always line up.
 
 from __future__ import annotations
 
+import json
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -46,6 +48,19 @@ class DataRun:
         return self.meta.get("estop_step") is not None
 
 
+def _checked(r: DataRun) -> DataRun:
+    """``r`` if its arrays and metadata have the shapes the writer gives them, else a RunDirError naming
+    the file (a file damaged or replaced outside stlctl must not end in a traceback)."""
+    S, U, meta = r.states, r.controls, r.meta
+    ok = (S.ndim == 2 and U.ndim == 2 and len(S) == len(U) + 1 and S.dtype.kind in "iuf" and U.dtype.kind in "iuf"
+          and isinstance(meta, dict) and isinstance(meta.get("phase", ""), str)
+          and all(isinstance(meta.get(k, 0), int) for k in ("cycle", "index")))
+    if not ok:
+        raise RunDirError(f"{r.path}: not a system run as stlctl writes it (states {S.shape} {S.dtype}, controls "
+                          f"{U.shape} {U.dtype}, metadata {json.dumps(meta)[:60]}); remove or restore it")
+    return r
+
+
 @dataclass(frozen=True)
 class RunData:
     runs: tuple[DataRun, ...]
@@ -54,8 +69,13 @@ class RunData:
     @classmethod
     def read(cls, run: RunDir) -> RunData:
         files = run.data_files()  # iter_runs reads them in this order, and names a damaged one
-        return cls(tuple(DataRun(p, *item) for p, item in zip(files, run.iter_runs(files), strict=True)),
-                   run.path)
+        runs = tuple(_checked(DataRun(p, *item)) for p, item in zip(files, run.iter_runs(files), strict=True))
+        widths = Counter((r.states.shape[1], r.controls.shape[1]) for r in runs)
+        for r in runs:  # the run's own width is the one most files share: a file that differs is the damaged one
+            if widths and (r.states.shape[1], r.controls.shape[1]) != widths.most_common(1)[0][0]:
+                raise RunDirError(f"{r.path}: states {r.states.shape} and controls {r.controls.shape} do not match "
+                                  f"the run's other files (n, m) = {widths.most_common(1)[0][0]}; remove or restore it")
+        return cls(runs, run.path)
 
     def of(self, phase: str, cycle: int | None = None) -> list[DataRun]:
         """Runs of ``phase`` (``init`` / ``collect``), of one cycle if given, in file order."""
