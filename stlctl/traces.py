@@ -80,8 +80,10 @@ def _read_text(path: Path) -> str:
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
-        raise TraceError(f"{path}: not UTF-8 text (invalid byte 0x{data[exc.start]:02x} at byte offset "
-                         f"{exc.start}); save the CSV as UTF-8") from None
+        off = exc.start + len(data) - len(exc.object)  # exc.start counts from after a byte-order mark
+        line = data.count(b"\n", 0, off) + 1
+        raise TraceError(f"{path}:{line}: not UTF-8 text (invalid byte 0x{data[off]:02x} at byte offset "
+                         f"{off}); save the CSV as UTF-8") from None
 
 
 def read_trace(path: Path) -> Trace:

@@ -166,3 +166,36 @@ def test_the_python_api_takes_a_formula_that_reads_no_signal(tmp_path: Path) -> 
     spec = stlctl.load_spec(path, robot="unicycle")  # states (T, 4) or (B, T, 4)
     assert spec.robustness(np.zeros((4, 4))) == pytest.approx(1e6)
     assert spec.robustness(np.zeros((2, 4, 4))).shape == (2,)
+
+
+def test_a_spec_that_is_not_utf8_names_line_and_column(tmp_path: Path) -> None:
+    from stlctl.spec import read_spec_text
+
+    p = tmp_path / "s.stl"
+    p.write_bytes(b"const a = 1\ntask = x > a # caf\xe9\n")
+    with pytest.raises(SpecError) as info:
+        read_spec_text(p)
+    assert info.value.location.endswith("s.stl:2:19")  # was the file name alone
+    assert "2 | task = x > a # caf\ufffd" in info.value.render()
+    p.write_bytes(b"\xef\xbb\xbftask = x > 0 # caf\xe9\n")  # a byte-order mark: offsets count from the file's start
+    with pytest.raises(SpecError, match=r"invalid byte 0xe9 at byte offset 21") as info:
+        read_spec_text(p)  # was "invalid byte 0x63 at byte offset 18": offsets after the mark
+    assert info.value.location.endswith(":1:19")
+    p.write_bytes(b"task = x > 0 " + b"a" * 5000 + b"\xff\x1b[2J")
+    with pytest.raises(SpecError) as info:
+        read_spec_text(p)
+    assert info.value.location.endswith(":1:5014")
+    assert "\x1b" not in info.value.render() and len(info.value.render()) < 300  # no binary line dumped
+    p.write_bytes(b"const a = 1\ntask = x > 0\x00\n")
+    with pytest.raises(SpecError, match="NUL bytes") as info:
+        read_spec_text(p)
+    assert info.value.location.endswith(":2:13")
+
+
+def test_a_csv_that_is_not_utf8_names_the_right_byte_and_line(tmp_path: Path) -> None:
+    from stlctl.traces import TraceError, read_trace
+
+    p = tmp_path / "t.csv"
+    p.write_bytes(b"\xef\xbb\xbfx\n1\n\xe92\n")
+    with pytest.raises(TraceError, match=r"t.csv:3: not UTF-8 text \(invalid byte 0xe9 at byte offset 7\)"):
+        read_trace(p)  # was byte 0x32 at offset 4: counted after the byte-order mark

@@ -53,8 +53,8 @@ class SpecError(UserError):
     def render(self) -> str:
         """The one-screen message: location, the line with a caret under the culprit, a hint."""
         out = [f"{self.location}: error: {self.message}"]
-        if self.source is not None and self.pos.line:
-            text = self.source.line(self.pos.line)
+        text = self.source.line(self.pos.line) if self.source is not None and self.pos.line else ""
+        if text:  # nothing to point at on an empty (or withheld) line
             num = str(self.pos.line)
             width = 1
             if self.pos.end_line == self.pos.line and self.pos.end_col > self.pos.col:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from stlctl.spec.ast import Pos
 from stlctl.spec.errors import Source, SpecError
 from stlctl.spec.parse import MAX_SPEC_CHARS
 
@@ -39,11 +40,27 @@ def read_spec_text(path: str | Path) -> str:
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
-        raise file_error(p, f"not UTF-8 text (invalid byte 0x{data[exc.start]:02x} at byte offset {exc.start})",
-                         "save the spec as UTF-8; is this the right file?") from None
+        raw = exc.object  # the bytes after a byte-order mark: exc.start counts from there
+        off = exc.start + len(data) - len(raw)
+        raise _at(p, raw.decode("utf-8", "replace"), len(raw[:exc.start].decode("utf-8", "replace")),
+                  f"not UTF-8 text (invalid byte 0x{data[off]:02x} at byte offset {off})",
+                  "save the spec as UTF-8; is this the right file?") from None
     if "\x00" in text:
-        raise file_error(p, f"contains NUL bytes (at character {text.index(chr(0))}); this is not a text file")
+        i = text.index(chr(0))
+        raise _at(p, text, i, f"contains NUL bytes (at character {i}); this is not a text file")
     return text
+
+
+def _at(path: Path, text: str, index: int, message: str, hint: str = "") -> SpecError:
+    """A SpecError at character ``index`` of ``text``: file:line:col, and its line cut to 200
+    characters with control characters shown as U+FFFD (a binary file's bytes must not reach the
+    terminal); no line at all when the culprit lies beyond that."""
+    start = text.rfind("\n", 0, index) + 1
+    line, col = text.count("\n", 0, index) + 1, index - start + 1
+    end = text.find("\n", start)
+    shown = text[start:end if end >= 0 else len(text)][:200] if col <= 200 else ""
+    shown = "".join(c if c.isprintable() or c == "\t" else "\ufffd" for c in shown)
+    return SpecError(message, Pos(line, col, line, col + 1), hint, Source("\n" * (line - 1) + shown, str(path)))
 
 
 def check_dt(dt: float | None, name: str = "<spec>") -> float | None:
