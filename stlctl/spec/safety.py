@@ -255,6 +255,10 @@ def classify_safety(safety: Formula | None, pretty: callable | None = None) -> l
                                    "move reachability and timing goals into 'task'")
         label = pretty(conj.child) if pretty else ""
         for pred in _predicates(conj.child, conj):
+            if isinstance(pred, Predicate) and isinstance(pred.mu, Num):  # a comparison of constants
+                if pred.mu.value > 0 or (pred.mu.value == 0 and pred.op in (">=", "<=")):
+                    continue  # holds for every signal: no barrier row (as 'and true')
+                raise SafetyClassError("this comparison of constants is false, so safety never holds", pred.pos)
             try:
                 if isinstance(pred, InRegion):
                     out.extend(_region_barriers(pred, conj, conj.a, conj.b, label))
