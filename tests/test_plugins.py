@@ -152,6 +152,18 @@ def test_an_exception_while_running_is_the_users_error(tmp_path: Path) -> None:
     assert isinstance(info.value.__cause__, RuntimeError)  # the original, with its traceback, for the API
 
 
+def test_the_place_named_is_the_users_line(tmp_path: Path) -> None:
+    """Not numpy's frame where the user's bad call failed, nor stlctl's where it called the class."""
+    src = GOOD.replace("self.x = np.zeros(2)", "self.x = np.zeros(2)\n        np.linalg.inv(np.zeros((2, 3)))")
+    msg = str(error_of(write(tmp_path, src)))
+    assert "construction failed: LinAlgError: Last 2 dimensions of the array must be square" in msg
+    assert msg.endswith(f".py:{src.splitlines().index('        np.linalg.inv(np.zeros((2, 3)))') + 1})"), msg
+    assert "usersys_" in msg.rsplit("(", 1)[1]
+    no_arg = GOOD.replace("def __init__(self, robot):", "def __init__(self, robot, extra):")
+    msg = str(error_of(write(tmp_path, no_arg)))
+    assert msg.endswith("missing 1 required positional argument: 'extra'"), msg
+
+
 def test_import_error_in_the_users_module_is_one_clear_message(tmp_path: Path) -> None:
     path = write(tmp_path, "import no_such_package_xyz\n")
     msg = str(error_of(path))

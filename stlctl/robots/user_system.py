@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import contextlib
 import inspect
+import os
+import sysconfig
 import traceback
 from collections.abc import Callable
 from pathlib import Path
@@ -33,13 +35,19 @@ class UserSystemError(UserError):
 
 
 def describe(exc: BaseException) -> str:
-    """``Type: message (file:line)`` of an exception from user code, at its innermost frame."""
+    """``Type: message (file:line)`` of an exception from user code, at its innermost frame in the
+    user's files: not stlctl's, Python's or importlib's own (a call with the wrong arguments fails in
+    stlctl's frame: no place then), and if possible not an installed library's (numpy's)."""
     text = f"{type(exc).__name__}: {exc}"
     if isinstance(exc, SyntaxError):  # its message already says file and line
         return text
-    frames = traceback.extract_tb(exc.__traceback__)
-    if frames:
-        text += f" ({frames[-1].filename}:{frames[-1].lineno})"
+    paths = sysconfig.get_paths()
+    theirs = (os.path.join(Path(__file__).resolve().parents[1], ""), os.path.join(paths["stdlib"], ""), "<")
+    frames = [f for f in traceback.extract_tb(exc.__traceback__) if not f.filename.startswith(theirs)]
+    libs = (os.path.join(paths["purelib"], ""), os.path.join(paths["platlib"], ""))
+    mine = [f for f in frames if not f.filename.startswith(libs)] or frames
+    if mine:
+        text += f" ({mine[-1].filename}:{mine[-1].lineno})"
     return text
 
 
