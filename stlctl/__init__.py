@@ -34,13 +34,18 @@ if TYPE_CHECKING:
     from stlctl.errors import UserError
 
 
+_SUBMODULES = ("export", "gym")  # documented as stlctl.export.export_run, stlctl.gym.make after `import stlctl`
+
+
 def __getattr__(name: str) -> Any:
     if name in _LAZY:
         value = getattr(import_module(_LAZY[name]), name)
         globals()[name] = value  # cache: the next access is a plain attribute
         return value
+    if name in _SUBMODULES:
+        return import_module(f"stlctl.{name}")  # importing a submodule sets it on the package
     raise AttributeError(f"module 'stlctl' has no attribute {name!r}")
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+    return sorted(set(globals()) | set(_LAZY) | set(_SUBMODULES))

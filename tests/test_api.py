@@ -150,6 +150,16 @@ def test_import_stlctl_is_lazy() -> None:
         stlctl.no_such_thing  # noqa: B018
 
 
+def test_documented_submodules_after_import_stlctl() -> None:
+    """docs/api.md's ``stlctl.export.export_run`` and robots.md's ``stlctl.gym.make`` after a plain
+    ``import stlctl`` (it was an AttributeError); reaching the exporter imports no torch."""
+    code = ("import sys, stlctl; print(stlctl.export.export_run.__name__, 'torch' in sys.modules, "
+            "stlctl.gym.make.__name__, 'export' in dir(stlctl))")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split() == ["export_run", "False", "make", "True"], res.stdout
+
+
 @pytest.mark.parametrize("module", ["stlctl.api.spec_api", "stlctl.api.fastmon", "stlctl.api.jsonout",
                                     "stlctl.resources"])
 def test_module_doctests(module: str) -> None:
