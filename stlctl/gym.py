@@ -106,8 +106,16 @@ class STLEnv(_Base):
                  dtype: Any = np.float32, render_mode: str | None = None, size: tuple[int, int] = (480, 360)) -> None:
         if reward not in REWARDS:
             raise UserError(f"stlctl.gym: reward must be one of {', '.join(REWARDS)}, got {reward!r}")
+        if steps is not None and (not isinstance(steps, (int, np.integer)) or isinstance(steps, bool)):
+            raise UserError(f"stlctl.gym: steps must be a whole number of controls, got {steps!r}")
         if steps is not None and steps < spec.horizon:
             raise UserError(f"stlctl.gym: steps={steps} is shorter than the spec's horizon ({spec.horizon} steps)")
+        try:  # an integer dtype would truncate the states it observes
+            floating = np.issubdtype(np.dtype(dtype), np.floating)
+        except TypeError:
+            floating = False
+        if not floating:
+            raise UserError(f"stlctl.gym: dtype must be a floating-point type (np.float32, np.float64), got {dtype!r}")
         if render_mode not in (None, "rgb_array"):
             raise UserError(f"stlctl.gym: render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.stl_spec, self.robot, self.reward_kind, self.render_mode = spec, robot, reward, render_mode
@@ -140,14 +148,23 @@ class STLEnv(_Base):
     def _obs(self, x: np.ndarray) -> np.ndarray:
         return np.asarray(x, dtype=self.dtype)
 
+    @staticmethod
+    def _vector(value: Any, names: tuple[str, ...], what: str) -> np.ndarray:
+        """A state or an action from the caller: finite numbers, one per name (flattened)."""
+        try:
+            v = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError):
+            v = None
+        if v is None or v.size != len(names) or not np.all(np.isfinite(v)):
+            raise UserError(f"stlctl.gym: {what} must have {len(names)} entries ({', '.join(names)}), all finite "
+                            f"numbers, got {value!r}")
+        return v.reshape(len(names))
+
     # ------------------------------------------------------------ gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
         if options and "x0" in options:
-            x0 = np.asarray(options["x0"], dtype=np.float64)
-            if x0.shape != (self.robot.n_state,):
-                raise UserError(f"stlctl.gym: options['x0'] must have {self.robot.n_state} entries "
-                                f"({', '.join(self.robot.state_names)}), got shape {x0.shape}")
+            x0 = self._vector(options["x0"], self.robot.state_names, "options['x0']")
         else:
             x0 = self.system.sample_initial_state(self.np_random)
         x = np.asarray(self.system.reset(x0), dtype=np.float64)
@@ -160,7 +177,7 @@ class STLEnv(_Base):
             raise RuntimeError("stlctl.gym: call reset() before step()")
         if len(self._trace) > self.steps:
             raise RuntimeError("stlctl.gym: the episode is over; call reset()")
-        u = self.system.clip(np.asarray(action, dtype=np.float64).reshape(self.robot.n_control))
+        u = self.system.clip(self._vector(action, self.robot.control_names, "the action"))
         x = np.asarray(self.system.step(u), dtype=np.float64)
         self._trace.append(x)
         t = len(self._trace) - 1

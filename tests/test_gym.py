@@ -134,6 +134,17 @@ def test_spec_text_and_options() -> None:
         stl_gym.make(text, "point_mass", reward="sparse")
     with pytest.raises(UserError, match="must have 4 entries"):
         env.reset(options={"x0": [0.0, 0.0]})
+    # wrong arguments are one clear UserError, not numpy's TypeError / ValueError (or no error)
+    for bad in ({"steps": "ten"}, {"steps": 12.5}, {"dtype": "banana"}, {"dtype": np.int32}):
+        with pytest.raises(UserError, match="steps must be a whole number|dtype must be a floating-point"):
+            stl_gym.make(text, "point_mass", **bad)
+    for x0 in ("abc", [np.nan, 0.0, 0.0, 0.0]):
+        with pytest.raises(UserError, match=r"options\['x0'\] must have 4 entries"):
+            env.reset(options={"x0": x0})
+    env.reset(seed=0)
+    for action in ("go", np.zeros(3), np.full(2, np.nan)):
+        with pytest.raises(UserError, match="the action must have 2 entries"):
+            env.step(action)
     with pytest.raises(SpecError):
         stl_gym.make("task = F[0, 2s] (q in goal)", "point_mass")
     by_name = stl_gym.make("point_mass_reach", "point_mass")  # a packaged spec, by name
