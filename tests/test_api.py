@@ -104,6 +104,11 @@ def test_packaged_spec_by_name_with_robot_states() -> None:
     robot = stlctl.load_robot("point_mass")
     spec2 = stlctl.load_spec("point_mass_reach", robot=robot)
     assert spec2.robustness(states[:, :2]) == r
+    # docs/api.md: with a robot a single array may be the robot's states (T, n), also for a spec of one
+    # signal (it was taken as that signal and refused: "p has 2 components, the array has 4")
+    assert spec.robustness(states) == r and spec.satisfied(states) is True
+    np.testing.assert_array_equal(spec.robustness(np.stack([states, states])), [r, r])
+    assert spec.trace(states).shape == (1,)
 
 
 def test_bad_spec_names_are_user_errors() -> None:

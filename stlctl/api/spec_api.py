@@ -44,6 +44,15 @@ class ArgumentTypeError(UserError, TypeError):
     """An API function was given an argument of the wrong type (``load_spec(3)``)."""
 
 
+def _width(value: Any) -> int | None:
+    """The last dimension of an array-like, or None (a scalar, or something that is not an array)."""
+    try:
+        shape = np.shape(value) if not hasattr(value, "shape") else tuple(value.shape)
+    except ValueError:  # a ragged list: _as_tensor says so
+        return None
+    return int(shape[-1]) if len(shape) >= 2 else None
+
+
 def _as_tensor(name: str, value: Any) -> Any:
     """A signal given as numpy, a list or a torch tensor -> a float torch tensor of finite numbers."""
     import torch
@@ -162,6 +171,9 @@ class Spec:
             shape = np.shape(v)
             dims = {name: shape[-1] if len(shape) >= 2 else 1}
         if not isinstance(signals, Mapping):
+            if self.robot is not None and _width(signals) == self.robot.n_state != (
+                    next(iter(dims.values())) if len(dims) == 1 else None):  # states, not the one signal
+                return self._from_states(signals)
             if len(dims) == 1:
                 signals = {next(iter(dims)): signals}
             elif self.robot is not None:
