@@ -208,3 +208,48 @@ def test_a_comparison_of_constants_in_safety_needs_no_barrier_row() -> None:
     assert parse_spec("task = p.x > 1\nsafety = G[0, 9] (1 >= 1)", "t.stl", sig).barriers == ()
     with pytest.raises(SpecError, match="comparison of constants is false"):
         parse_spec("task = p.x > 1\nsafety = G[0, 9] (p.x >= 0 and 1 > 2)", "t.stl", sig)
+
+
+# ---------------------------------------------------------------- whatever parses also evaluates
+# The parser fuzz (test_fuzz_spec.py) stops at the parse; a formula the builder accepts must also
+# evaluate in both engines (numpy for `monitor`, torch for training and the smooth semantics), with
+# the same classical value: `min(x)` and a formula reading no signal parsed but did not evaluate.
+# Text from the grammar (token soup almost never parses), with everything parenthesised.
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+PRELUDE = "const a = 0.5\nregion r = box([-1, -1], [1, 1])\nlet q = x > a\n"
+_leaf = st.sampled_from(["x", "y", "p.x", "p[1]", "1", "0.5", "-2", "a", "norm(p - [1, a])", "dot(p, [1, 2])",
+                         "min(p)", "max(p)"])
+_expr = st.recursive(_leaf, lambda e: st.one_of(
+    st.tuples(e, st.sampled_from(["+", "-", "*"]), e).map(lambda t: f"({t[0]} {t[1]} {t[2]})"),
+    e.map(lambda x: f"abs({x})"), e.map(lambda x: f"min({x})"), e.map(lambda x: f"-{x}"),
+    e.map(lambda x: f"({x})^2"), e.map(lambda x: f"sqrt(abs({x}))"),
+    st.tuples(e, e).map(lambda t: f"max({t[0]}, {t[1]})")), max_leaves=5)
+_atom = st.one_of(st.tuples(_expr, st.sampled_from([">=", ">", "<=", "<"]), _expr).map(" ".join),
+                  st.sampled_from(["p in r", "p not in ball([0, 0], 1)", "true", "false", "q", "1 >= 1"]))
+_iv = st.tuples(st.integers(0, 2), st.integers(0, 2)).map(lambda t: f"[{t[0]}, {t[0] + t[1]}]")
+_formula = st.recursive(_atom, lambda f: st.one_of(
+    f.map(lambda x: f"not ({x})"),
+    st.tuples(st.sampled_from(["F", "G"]), _iv, f).map(lambda t: f"{t[0]}{t[1]} ({t[2]})"),
+    st.tuples(f, st.sampled_from(["and", "or", "->"]), f).map(lambda t: f"({t[0]}) {t[1]} ({t[2]})"),
+    st.tuples(f, _iv, f).map(lambda t: f"({t[0]}) U{t[1]} ({t[2]})")), max_leaves=6)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(_formula, st.booleans(), st.integers(0, 2**31 - 1))
+def test_whatever_parses_evaluates_alike_in_both_engines(formula: str, strict: bool, seed: int) -> None:
+    text = PRELUDE + f"task = {formula}\n"
+    spec = parse_spec(text, "fuzz.stl", {"x": 1, "y": 1, "p": 2}, for_filter=False)
+    T = spec.horizon + 2
+    rng = np.random.default_rng(seed)
+    arrays = {n: rng.uniform(-2, 2, (T, 2 if n == "p" else 1)) for n in spec.signals}
+    with np.errstate(all="ignore"):
+        fast = fastmon.robustness(spec.formula, arrays, strict, length=T)
+    tsig = {n: torch.as_tensor(v)[None] for n, v in arrays.items()} or {"": torch.zeros(1, T, 1, dtype=torch.float64)}
+    for sem in ("classical", "sound", "lse"):
+        with torch.no_grad():
+            value = compile_formula(spec.formula, sem, strict_until=strict)(tsig).item()
+        if sem == "classical":
+            assert value == pytest.approx(fast, rel=1e-9, abs=1e-9, nan_ok=True), text
