@@ -371,3 +371,16 @@ def test_a_urdf_pybullet_refuses_is_a_urdf_error_with_pybullet_s_reason(tmp_path
     robot = load_robot(_write(tmp_path, data))
     with pytest.raises(DescriptorError, match=r"urdf: PyBullet cannot load .*toy.urdf: .*cannot find 'meshes/noth"):
         robot.make_system()
+
+
+def test_the_default_camera_frames_the_arm_and_the_scene():
+    """Without scene.camera the view was fixed on (0.4, 0, 0.3) at 2.2 m (or the scene items'
+    mean): a long arm, or one without a scene, was mostly outside the picture."""
+    from stlctl.robots.arm_scene import camera_target
+
+    links = [(0.0, 0.0, 0.0), (0.0, 2.0, 0.0)]
+    target, distance = camera_target({}, links)
+    assert target == [0.0, 1.0, 0.0] and distance >= 3.0
+    target, distance = camera_target({"balls": [{"center": [1.0, 0.0, 0.0], "radius": 0.1}]}, [(0.0, 0.0, 0.0)])
+    assert target == [0.5, 0.0, 0.0] and distance == 2.2
+    assert camera_target({"camera": {"target": [1, 2, 3], "distance": 1.5}}, links) == ([1.0, 2.0, 3.0], 1.5)

@@ -117,16 +117,24 @@ def build_scene(client: Any, arm: int, scene: dict[str, Any]) -> list[int]:
     return bodies + colliding
 
 
-def camera_target(scene: dict[str, Any]) -> list[float]:
-    """The scene's camera target: as given, else the mean of its box and ball centres."""
-    if "target" in scene.get("camera", {}):
-        return [float(v) for v in scene["camera"]["target"]]
-    centres = [item["center"] for kind in ("boxes", "balls") for item in scene.get(kind, [])]
-    return np.mean(np.asarray(centres, dtype=float), axis=0).tolist() if centres else [0.4, 0.0, 0.3]
+def camera_target(scene: dict[str, Any], points: Any = ()) -> tuple[list[float], float]:
+    """The camera's target and distance: as the scene gives them, else framing the box and ball
+    centres and ``points`` (the arm's link origins: a descriptor without a scene, or a long arm, is
+    still in the picture)."""
+    cam = scene.get("camera", {})
+    if "target" in cam:
+        return [float(v) for v in cam["target"]], float(cam.get("distance", CAMERA["distance"]))
+    centres = [item["center"] for kind in ("boxes", "balls") for item in scene.get(kind, [])] + list(points)
+    if not centres:
+        return [0.4, 0.0, 0.3], float(cam.get("distance", CAMERA["distance"]))
+    pts = np.asarray(centres, dtype=float)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    far = max(CAMERA["distance"], 1.5 * float(np.linalg.norm(hi - lo)))
+    return ((lo + hi) / 2).tolist(), float(cam.get("distance", far))
 
 
 def render_scene(client: Any, scene: dict[str, Any], path: Path, regions: list[Any] | None,
-                 width: int, height: int) -> Path:
+                 width: int, height: int, points: Any = ()) -> Path:
     """PNG through TinyRenderer; spec regions are drawn as temporary visual-only bodies.
 
     Region bodies get alpha 0.4, which TinyRenderer (the only renderer in DIRECT mode) draws
@@ -147,8 +155,9 @@ def render_scene(client: Any, scene: dict[str, Any], path: Path, regions: list[A
                 temp.append(visual_body(client, pb.GEOM_SPHERE, reg.center, rgba, False,
                                         radius=float(reg.radius) + 0.002))
         cam = {**CAMERA, **scene.get("camera", {})}
+        target, distance = camera_target(scene, points)
         view = client.computeViewMatrixFromYawPitchRoll(
-            cameraTargetPosition=camera_target(scene), distance=float(cam["distance"]), yaw=float(cam["yaw"]),
+            cameraTargetPosition=target, distance=distance, yaw=float(cam["yaw"]),
             pitch=float(cam["pitch"]), roll=0.0, upAxisIndex=2)
         proj = client.computeProjectionMatrixFOV(fov=50.0, aspect=width / height, nearVal=0.05, farVal=8.0)
         img = client.getCameraImage(width, height, view, proj, renderer=pb.ER_TINY_RENDERER)

@@ -188,7 +188,8 @@ class UrdfArm(System):
     # ------------------------------------------------------------------ output
     def render(self, path: Path, regions: list[Any] | None = None, width: int = 960, height: int = 720) -> Path:
         """PNG of arm, scene and spec regions (see :func:`stlctl.robots.arm_scene.render_scene`)."""
-        return render_scene(self._pc, dict(self.robot.scene), path, regions, width, height)
+        points = [self.link_pose_sim(link)[0] for link in self.links]
+        return render_scene(self._pc, dict(self.robot.scene), path, regions, width, height, points)
 
     def close(self) -> None:
         # Without close() the BulletClient disconnects when it is garbage-collected.
