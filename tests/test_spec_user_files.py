@@ -253,3 +253,9 @@ def test_whatever_parses_evaluates_alike_in_both_engines(formula: str, strict: b
             value = compile_formula(spec.formula, sem, strict_until=strict)(tsig).item()
         if sem == "classical":
             assert value == pytest.approx(fast, rel=1e-9, abs=1e-9, nan_ok=True), text
+
+
+def test_a_file_that_ends_mid_statement_points_after_the_last_code() -> None:
+    with pytest.raises(SpecError, match="ends in the middle") as info:
+        parse_spec("task = F[0, 3] (x > 1   # the goal\n# a trailing comment\n\n", "t.stl")
+    assert (info.value.pos.line, info.value.pos.col) == (1, 22)  # was 2:21, the end of the comment line

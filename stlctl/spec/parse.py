@@ -72,9 +72,11 @@ def parse_text(text: str, name: str = "<spec>", signals: dict[str, int] | None =
 
 
 def _end_pos(text: str) -> Pos:
-    lines = text.rstrip().split("\n") or [""]
-    n = len(lines)
-    return Pos(n, len(lines[-1]) + 1, n, len(lines[-1]) + 2)
+    """Just after the last code on the last line that has any (comments are not code)."""
+    lines = [line.split("#", 1)[0].rstrip() for line in text.split("\n")]
+    n = max((i for i, line in enumerate(lines, 1) if line), default=1)
+    end = len(lines[n - 1]) + 1
+    return Pos(n, end, n, end + 1)
 
 
 def _syntax_error(exc: UnexpectedInput, text: str) -> SpecError:
