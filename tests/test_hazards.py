@@ -252,6 +252,25 @@ def test_a_traversal_name_stays_inside_runs(tmp_path: Path, monkeypatch: pytest.
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "victim"]
 
 
+def test_a_run_directory_one_may_not_write_is_one_line(run_copy: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A run directory of a colleague (no write permission; as root nothing is refused, so the refusal is
+    made where stlctl creates its files): one line naming the file, not a traceback (exit 70)."""
+    import errno
+    import tempfile
+
+    from stlctl import atomic
+
+    def refuse(*args: object, **kwargs: object) -> None:
+        raise PermissionError(errno.EACCES, "Permission denied", str(kwargs.get("dir")))
+
+    monkeypatch.setattr(atomic.tempfile, "mkstemp", refuse)
+    r = cli("train", "--resume", run_copy, "--cycles", "2")
+    monkeypatch.setattr(atomic.tempfile, "mkstemp", tempfile.mkstemp)
+    assert r.exit_code == 1 and "Traceback" not in r.output, r.output
+    assert f"{run_copy}/config.yaml: Permission denied" in r.output and "make it writable" in r.output, r.output
+    assert "cycles: 1\n" in (run_copy / "config.yaml").read_text()  # nothing changed
+
+
 def test_disk_full_during_resume_is_one_line(run_copy: Path) -> None:
     """A file-size limit (RLIMIT_FSIZE: writes fail with EFBIG) while extending a finished run."""
     import resource

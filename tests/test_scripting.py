@@ -232,6 +232,21 @@ def test_eval_out_and_report_episodes_refuse_bad_input(tiny_run: Path, tmp_path:
             assert r.exit_code == 1 and "not the episodes of stlctl eval --out" in r.output, (doc, r.output)
 
 
+def test_eval_out_where_one_may_not_write(tiny_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """--out in a folder one may not write (as root nothing is refused, so mkdir refuses here): one line,
+    before the evaluation."""
+    import errno
+
+    def refuse(self: Path, *args: object, **kwargs: object) -> None:
+        raise PermissionError(errno.EACCES, "Permission denied", str(self))
+
+    monkeypatch.setattr(Path, "mkdir", refuse)
+    r = run("eval", tiny_run, "--out", tmp_path / "ev")
+    monkeypatch.undo()
+    assert r.exit_code == 1 and "cannot create it (Permission denied)" in r.output, r.output
+    assert "evaluate" not in r.output and "Traceback" not in r.output
+
+
 def test_settings_and_eval_json_are_strict(tiny_run: Path) -> None:
     r = run("settings", "--robot", "point_mass", "--json")
     assert r.exit_code == 0, r.output

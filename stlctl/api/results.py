@@ -61,7 +61,7 @@ def _make_out(out: Path) -> None:
         raise UserError(f"--out {out}: exists and is not a directory")
     try:
         out.mkdir(parents=True, exist_ok=True)
-    except (FileExistsError, NotADirectoryError) as exc:  # a file on the way (a full disk is the boundary's)
+    except (FileExistsError, NotADirectoryError, PermissionError) as exc:  # a full disk is the boundary's
         raise UserError(f"--out {out}: cannot create it ({exc.strerror})") from None
 
 

@@ -24,6 +24,7 @@ from stlctl.errors import UserError
 ISSUES_URL = "https://github.com/stlctl/stlctl/issues"
 BUG_EXIT = 70  # EX_SOFTWARE (sysexits.h): an internal error
 DISK_ERRORS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EFBIG}  # the disk, not stlctl: a one-line message
+ACCESS_ERRORS = {errno.EACCES, errno.EPERM}  # a file or folder the user may not write (a read-only run directory)
 
 app = typer.Typer(
     name="stlctl",
@@ -110,12 +111,13 @@ def boundary(resume: Path | None = None) -> Iterator[None]:
         err.print(user_message(exc), markup=False)
         raise typer.Exit(1) from None
     except OSError as exc:
-        if exc.errno not in DISK_ERRORS:
+        if exc.errno not in DISK_ERRORS | ACCESS_ERRORS:
             _bug()
         where = f" {exc.filename}:" if exc.filename else ""
         again = f"then --resume: stlctl train --resume {resume}" if resume else "then run the command again"
-        err.print(f"error:{where} {exc.strerror or exc}; finished steps are saved: free space (or make the disk "
-                  f"writable), {again}", markup=False)
+        fix = "make it writable (or run as its owner)" if exc.errno in ACCESS_ERRORS else \
+            "free space (or make the disk writable)"
+        err.print(f"error:{where} {exc.strerror or exc}; finished steps are saved: {fix}, {again}", markup=False)
         raise typer.Exit(1) from None
     except (MemoryError, RuntimeError) as exc:
         if not _out_of_memory(exc):
