@@ -267,7 +267,7 @@ def test_a_run_directory_one_may_not_write_is_one_line(run_copy: Path, monkeypat
     r = cli("train", "--resume", run_copy, "--cycles", "2")
     monkeypatch.setattr(atomic.tempfile, "mkstemp", tempfile.mkstemp)
     assert r.exit_code == 1 and "Traceback" not in r.output, r.output
-    assert f"{run_copy}/config.yaml: Permission denied" in r.output and "make it writable" in r.output, r.output
+    assert f"{run_copy}/config.yaml: Permission denied" in r.output and "fix its permissions" in r.output, r.output
     assert "cycles: 1\n" in (run_copy / "config.yaml").read_text()  # nothing changed
 
 

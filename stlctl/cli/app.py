@@ -115,7 +115,7 @@ def boundary(resume: Path | None = None) -> Iterator[None]:
             _bug()
         where = f" {exc.filename}:" if exc.filename else ""
         again = f"then --resume: stlctl train --resume {resume}" if resume else "then run the command again"
-        fix = "make it writable (or run as its owner)" if exc.errno in ACCESS_ERRORS else \
+        fix = "fix its permissions (or run as its owner)" if exc.errno in ACCESS_ERRORS else \
             "free space (or make the disk writable)"
         err.print(f"error:{where} {exc.strerror or exc}; finished steps are saved: {fix}, {again}", markup=False)
         raise typer.Exit(1) from None
