@@ -124,15 +124,21 @@ def read_trace(path: Path) -> Trace:
 def signal_dims_of(trace: Trace) -> dict[str, int]:
     """Signals named by the header: scalars and ``name.x`` / ``name[i]`` vectors."""
     dims: dict[str, int] = {}
+    seen: dict[tuple[str, int], str] = {}  # (signal, component) -> its column; -1: a scalar column
     for col in trace.columns:
         if col in TIME_COLUMNS:
             continue
         m = _COMPONENT.match(col)
         if m:
-            idx = "xyz".index(m.group(2)) if m.group(2) else int(m.group(3))
-            dims[m.group(1)] = max(dims.get(m.group(1), 0), idx + 1)
+            name, idx = m.group(1), "xyz".index(m.group(2)) if m.group(2) else int(m.group(3))
+            other = seen.get((name, idx)) or seen.get((name, -1))
         else:
-            dims[col] = 1
+            name, idx = col, -1
+            other = next((c for (n, _), c in seen.items() if n == name), None)
+        if other is not None:  # p and p.x, or p.x and p[0]: which one is meant?
+            raise TraceError(f"{trace.path}:1: columns {other!r} and {col!r} both give signal {name!r}; keep one")
+        seen[(name, idx)] = col
+        dims[name] = max(dims.get(name, 0), idx + 1) if m else 1
     return dims
 
 

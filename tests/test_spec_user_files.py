@@ -259,3 +259,14 @@ def test_a_file_that_ends_mid_statement_points_after_the_last_code() -> None:
     with pytest.raises(SpecError, match="ends in the middle") as info:
         parse_spec("task = F[0, 3] (x > 1   # the goal\n# a trailing comment\n\n", "t.stl")
     assert (info.value.pos.line, info.value.pos.col) == (1, 22)  # was 2:21, the end of the comment line
+
+
+@pytest.mark.parametrize("header", ["p,p.x,p.y", "p.x,p.y,p", "p.x,p[0],p.y"])
+def test_two_columns_for_one_signal_are_refused(tmp_path: Path, header: str) -> None:
+    spec = tmp_path / "s.stl"
+    spec.write_text("task = G[0, 1] p.x > 0\n")
+    csv = tmp_path / "t.csv"
+    csv.write_text(header + "\n1,1,1\n2,2,2\n")
+    r = runner.invoke(app, ["monitor", str(spec), str(csv)])
+    assert r.exit_code == 1, r.output  # was silent, and "p.x,p.y,p" made p a scalar (the last column won)
+    assert "both give signal 'p'" in r.output
