@@ -229,6 +229,12 @@ def test_bad_signal_maps(tmp_path: Path) -> None:
     assert "declares dim 3 but returns 2" in str(error_of(write(tmp_path, wrong_dim, signals="b: {map: both}")))
     numpy_map = GOOD.replace("lambda s: s * 2.0", "lambda s: np.zeros(3)")
     assert "not a torch tensor" in str(error_of(write(tmp_path, numpy_map, signals="b: {map: both}")))
+    # passed the probe, then failed in training's backward pass: "This is a bug in stlctl" (exit 70)
+    via_numpy = GOOD.replace("lambda s: s * 2.0", "lambda s: torch.as_tensor(np.sin(s.numpy()))")
+    assert "Can't call numpy() on Tensor that requires grad" in str(
+        error_of(write(tmp_path, via_numpy, signals="b: {map: both}")))
+    detached = GOOD.replace("lambda s: s * 2.0", "lambda s: s.detach() * 2.0")
+    assert "is not differentiable in the state" in str(error_of(write(tmp_path, detached, signals="b: {map: both}")))
     with pytest.raises(DescriptorError, match="takes no arguments"):
         load_robot(write(tmp_path, GOOD, signals="b: {map: both, scale: 2}"))
 

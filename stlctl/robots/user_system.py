@@ -198,13 +198,18 @@ class UserSystem(System):
 
 
 def _probe_map(fn: SignalFn, n: int, fail: Any) -> int:
-    """Dimension of a map's output, from a ``(2, 3, n)`` batch; it must keep the batch dimensions."""
+    """Dimension of a map's output, from a ``(2, 3, n)`` batch; it must keep the batch dimensions
+    and, as training differentiates through it, give a result that depends on the states in torch
+    (``.numpy()`` or ``.detach()`` inside failed only then, reported as a bug in stlctl)."""
     try:
-        y = fn(torch.zeros(2, 3, n, dtype=torch.float64))
+        y = fn(torch.zeros(2, 3, n, dtype=torch.float64, requires_grad=True))
     except Exception as exc:  # noqa: BLE001
-        raise fail(f"failed on a (2, 3, {n}) batch of states: {describe(exc)}") from None
+        raise fail(f"failed on a (2, 3, {n}) batch of states that requires grad: {describe(exc)}") from None
     if not isinstance(y, torch.Tensor):
         raise fail(f"returned {type(y).__name__}, not a torch tensor (signal maps must be torch functions)")
+    if not y.requires_grad:
+        raise fail("is not differentiable in the state: its result does not depend on the states through torch "
+                   "operations (no .numpy(), .detach(), .item() or torch.no_grad inside)")
     if tuple(y.shape) == (2, 3):
         return 1
     if y.dim() != 3 or tuple(y.shape[:2]) != (2, 3):
