@@ -136,8 +136,9 @@ class RunDir:
             raise RunDirError(f"{path} exists and is not a directory")
         if path.exists() and any(path.iterdir()):
             if not force:
-                raise RunDirError(f"{path} already exists; use --resume {path} to continue it or --force to "
-                                  "replace it")
+                why = "" if (path / "state.json").is_file() else " (no state.json: its creation was interrupted)"
+                use = "" if why else f"--resume {path} to continue it or "  # --resume cannot open a half run
+                raise RunDirError(f"{path} already exists{why}; use {use}--force to replace it")
             hold(path)  # never replace a run another process is writing
             shutil.rmtree(path)
             release(path)

@@ -356,6 +356,16 @@ def test_damaged_metrics_lines_are_skipped(run_copy: Path, junk: bytes) -> None:
     assert json.loads(r.stdout)[0]["wall_seconds"]["model"] > 0
 
 
+def test_a_run_whose_creation_was_interrupted_is_not_sent_to_resume(run_copy: Path) -> None:
+    """Killed while its folder was being created (config.yaml written, no state.json yet): "use --resume"
+    would only answer "incomplete", so the message says what happened and offers --force."""
+    for name in ("state.json", "robot.yaml"):
+        (run_copy / name).unlink()
+    r = cli("train", SPEC, "--robot", "unicycle", "--run", run_copy, *TINY)
+    assert r.exit_code == 1 and "its creation was interrupted" in r.output and "--force" in r.output, r.output
+    assert "--resume" not in r.output
+
+
 def test_a_truncated_config_is_refused_not_resumed_on_defaults(run_copy: Path) -> None:
     """config.yaml cut short before its model/policy/cbf settings: resuming on the defaults would train a
     different run (100 initial runs, 5 cycles) under the old one's name."""
