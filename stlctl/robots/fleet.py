@@ -76,7 +76,7 @@ def _starts(robot: Any, regions: dict[str, Region], n: int) -> list[tuple[Region
             raise DescriptorError(robot.path, key,
                                   "expected {region: NAME} or {box: {lo, hi}}, and heading_deg")
         if "region" in e:
-            if e["region"] not in regions:
+            if not isinstance(e["region"], str) or e["region"] not in regions:
                 raise DescriptorError(robot.path, f"{key}.region", f"unknown scene region {e['region']!r} "
                                       f"(scene.regions: {', '.join(regions) or 'none'})")
             reg = regions[e["region"]]
@@ -229,8 +229,8 @@ class Fleet(System):
             if d.min() >= self.min_separation:
                 th = np.array([rng.uniform(lo, hi) for _, lo, hi in self.starts])
                 return np.column_stack([pos, np.sin(th), np.cos(th)]).reshape(-1)
-        raise RuntimeError(f"{self.robot.path}: cannot place {self.n} robots {self.min_separation} m apart "
-                           "in their start regions (init.robots, init.min_separation)")
+        raise DescriptorError(self.robot.path, "init.min_separation", f"cannot place {self.n} robots "
+                              f"{self.min_separation} m apart in their start regions (init.robots) in 10000 tries")
 
     def render(self, path: Path, regions: list[Any] | None = None, width: int = 960,
                height: int = 720) -> Path:

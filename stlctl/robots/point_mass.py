@@ -53,6 +53,8 @@ class PointMass(System):
         if robot.n_control != 2:
             raise DescriptorError(robot.path, "controls",
                                   f"point_mass needs 2 controls [ax, ay], got {robot.n_control}")
+        if not {"low", "high"} <= set(robot.init):  # else a KeyError when the first start is drawn
+            raise DescriptorError(robot.path, "init", "expected {low: [...], high: [...]}")
         unknown = sorted(set(robot.params) - {"damping"}, key=str)
         if unknown:
             raise DescriptorError(robot.path, f"params.{unknown[0]}",

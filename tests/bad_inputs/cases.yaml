@@ -930,6 +930,41 @@
   - not a name
   exit:
   - 1
+- id: robot-start_region_list
+  argv:
+  - check
+  - traces_ok/p.stl
+  - --robot
+  - robots/start_region_list.yaml
+  expect:
+  - robots/start_region_list.yaml
+  - init.robots[0].region
+  exit:
+  - 1
+- id: robot-min_separation_huge
+  argv:
+  - check
+  - traces_ok/p.stl
+  - --robot
+  - robots/min_separation_huge.yaml
+  expect:
+  - robots/min_separation_huge.yaml
+  - init.min_separation
+  - cannot place 2 robots 1000.0 m apart
+  exit:
+  - 1
+- id: robot-point_mass_init_empty
+  argv:
+  - check
+  - traces_ok/p.stl
+  - --robot
+  - robots/point_mass_init_empty.yaml
+  expect:
+  - robots/point_mass_init_empty.yaml
+  - init
+  - expected {low
+  exit:
+  - 1
 - id: robot-arm_camera_text
   argv:
   - check
