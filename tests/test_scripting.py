@@ -262,6 +262,18 @@ def test_collect_needs_no_spec_for_an_existing_run(tiny_run: Path, tmp_path: Pat
     assert f"{n_before} system runs" in r.output.replace("\n", "")   # a finished cycle: nothing to collect
     r = run("collect", "--run", tmp_path / "new", "--robot", "point_mass")
     assert r.exit_code == 1 and "a new run needs a SPEC" in r.output
+    # options that make a new run are refused for an existing one, not ignored (--seed 5 --set runs_per_cycle=7
+    # collected the run's own 2 runs with its own seed); its own spec, by path or name, is fine
+    from stlctl.resources import find_spec
+
+    other = find_spec("reach_avoid")
+    for args, needle in ((["--seed", "5", "--set", "runs_per_cycle=7"], "no --seed, --set"),
+                         (["--robot", "unicycle"], "no --robot"), (["--preset", "lean"], "no --preset"),
+                         ([other], f"no SPEC {other}")):
+        r = run("collect", "--run", tiny_run, *args)
+        assert r.exit_code == 1 and "is an existing run" in r.output and needle in r.output, r.output
+    assert len(list((tiny_run / "data").iterdir())) == n_before
+    assert run("collect", "point_mass_reach", "--run", tiny_run).exit_code == 0
 
 
 def test_specs_lists_names_with_their_origin(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -24,6 +24,24 @@ def refuse_with_resume(resume: Path, **given: Any) -> None:
                             f"it takes only --cycles (to extend the run), not {', '.join(extra)}")
 
 
+def refuse_for_existing(run: Path, spec: Path | None, **given: Any) -> None:
+    """``collect --run RUN`` of an existing run continues it as it was created: the options that make a
+    new run (``--seed``, ``--set``, ...) and a SPEC other than the run's own are refused, never ignored."""
+    extra = [name for name, value in given.items() if value not in (None, False, [], ())]
+    if spec is not None:
+        from stlctl.resources import find_spec
+
+        try:
+            same = (find_spec(spec) or Path(spec)).read_text() == (Path(run) / "spec.stl").read_text()
+        except (OSError, UnicodeDecodeError):
+            same = False
+        if not same:
+            extra.insert(0, f"SPEC {spec} (the run's own is its spec.stl)")
+    if extra:
+        raise SettingsError(f"{run} is an existing run: collect continues it with the settings it was created "
+                            f"with; it takes no {', '.join(extra)} (a new --run DIR makes a new run)")
+
+
 def resume_run(run_dir: Path, cycles: int | None = None, progress: Any = None) -> Any:
     """The run's :class:`~stlctl.loop.context.RunContext`, with ``cycles`` raised to ``cycles`` if given."""
     import yaml

@@ -106,6 +106,10 @@ def collect(
     with boundary(run_dir):
         from stlctl.api import training as api
 
+        if run_dir is not None and (run_dir / "state.json").exists():  # an existing run keeps its settings
+            from stlctl.api.resume import refuse_for_existing
+
+            refuse_for_existing(run_dir, spec, **{"--robot": robot, "--seed": seed, "--set": sets, "--preset": preset})
         with progress_bars() as prog:
             ctx = api.open_or_new_run(spec, robot, run_dir, _overrides(sets, preset, seed=seed), prog)
             from stlctl.runlock import hold
