@@ -116,6 +116,16 @@ def test_bad_spec_names_are_user_errors() -> None:
         stlctl.load_spec("nope")
 
 
+def test_unreadable_spec_files_are_user_errors(tmp_path: Path) -> None:
+    """A binary file or a folder given to load_spec: the CLI's located messages (it was a UnicodeDecodeError)."""
+    (tmp_path / "bin.stl").write_bytes(b"\x80\x81task = x >= 1\n")
+    for arg in (tmp_path / "bin.stl", str(tmp_path / "bin.stl")):
+        with pytest.raises(stlctl.UserError, match="bin.stl:1:1: error: not UTF-8 text"):
+            stlctl.load_spec(arg)
+    with pytest.raises(stlctl.UserError, match="is a directory, not a spec file"):
+        stlctl.load_spec(tmp_path)
+
+
 def test_wrong_kinds_of_arguments_are_clear_user_errors() -> None:
     """Strings, ragged lists, None, complex or non-finite signals, and arguments of the wrong type are
     UserErrors that say what was expected (not numpy's, torch's or pathlib's own exception)."""

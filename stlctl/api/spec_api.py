@@ -263,6 +263,7 @@ def load_spec(path_or_text: str | Path, robot: Any = None, dt: float | None = No
     """
     from stlctl.resources import find_spec
     from stlctl.spec import SpecError, parse_spec
+    from stlctl.spec.files import read_spec_text
 
     if not isinstance(path_or_text, str | Path):
         raise ArgumentTypeError(f"load_spec: expected a path, a spec's name or spec text (str or Path), got "
@@ -283,10 +284,7 @@ def load_spec(path_or_text: str | Path, robot: Any = None, dt: float | None = No
         if path is None:
             raise SpecError(f"no such spec: {path_or_text} (not a file, and no spec of that name in ./specs, "
                             "$STLCTL_SPECS or the packaged specs)")
-        try:
-            text, name = path.read_text(), str(path)
-        except OSError as exc:
-            raise SpecError(f"cannot read {path}: {exc}") from None
+        text, name = read_spec_text(path), str(path)  # a directory, binary or huge file: one located error
     return Spec(parse_spec(text, name, signals, dt, for_filter=False), rob, signals)
 
 
