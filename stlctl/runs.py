@@ -135,8 +135,13 @@ class RunDir:
         if path.exists() and not path.is_dir():
             raise RunDirError(f"{path} exists and is not a directory")
         if path.exists() and any(path.iterdir()):
+            cfg, state = path / "config.yaml", path / "state.json"
+            if not (state.is_file() or cfg.is_file() and cfg.read_bytes().startswith(b"format_version:")
+                    or {q.name for q in path.iterdir()} <= {".lock", ".write-test"}):  # killed before config.yaml
+                # --force replaces a run, never a folder of the user's (a `--run .` typo emptied the project)
+                raise RunDirError(f"{path} is not empty and holds no stlctl run: choose a new --run")
             if not force:
-                why = "" if (path / "state.json").is_file() else " (no state.json: its creation was interrupted)"
+                why = "" if state.is_file() else " (no state.json: its creation was interrupted)"
                 use = "" if why else f"--resume {path} to continue it or "  # --resume cannot open a half run
                 raise RunDirError(f"{path} already exists{why}; use {use}--force to replace it")
             hold(path)  # never replace a run another process is writing
@@ -229,7 +234,7 @@ class RunDir:
         rec = {"event": event, "time": datetime.now().isoformat(timespec="seconds"), **fields}
         with open(self.path / "metrics.jsonl", "a") as fh:
             # non-finite numbers as null: every line is strict JSON
-            fh.write(json.dumps(json_plain(rec), default=_jsonable, allow_nan=False) + "\n")
+            fh.write(json.dumps(json_plain(rec), default=str, allow_nan=False) + "\n")
             fh.flush()
             os.fsync(fh.fileno())
 
@@ -262,7 +267,7 @@ class RunDir:
         import io
 
         buf = io.BytesIO()
-        np.savez(buf, states=states, controls=controls, meta=json.dumps(meta, default=_jsonable))
+        np.savez(buf, states=states, controls=controls, meta=json.dumps(json_plain(meta), default=str))
         atomic_write_bytes(path, buf.getvalue())
         return path
 
@@ -292,9 +297,3 @@ class RunDir:
     @property
     def plots(self) -> Path:
         return self.path / "plots"
-
-
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, (np.floating, np.integer, np.ndarray)):
-        return x.tolist()  # a numpy scalar's tolist() is the Python number
-    return str(x)  # paths and anything else

@@ -366,6 +366,23 @@ def test_a_run_whose_creation_was_interrupted_is_not_sent_to_resume(run_copy: Pa
     assert "--resume" not in r.output
 
 
+def test_force_never_empties_a_folder_that_holds_no_run(tmp_path: Path, run_copy: Path) -> None:
+    """``--run . --force`` (or any folder of the user's) deleted everything in it before writing the run;
+    a run directory is still replaced."""
+    mine = tmp_path / "project"
+    (mine / "src").mkdir(parents=True)
+    (mine / "notes.txt").write_text("precious\n")
+    (mine / "config.yaml").write_text("name: my project\n")  # a config.yaml of the user's is no run either
+    for extra in ([], ["--force"]):
+        r = cli("train", SPEC, "--robot", "unicycle", "--run", mine, "--cycles", "1", *TINY, *extra)
+        assert r.exit_code == 1 and "holds no stlctl run" in r.output, r.output
+    assert sorted(p.name for p in mine.iterdir()) == ["config.yaml", "notes.txt", "src"]
+    assert (mine / "notes.txt").read_text() == "precious\n"
+    (run_copy / "cycles" / "001" / "eval.json").unlink()
+    r = cli("train", SPEC, "--robot", "unicycle", "--run", run_copy, "--cycles", "1", *TINY, "--force")
+    assert r.exit_code == 0 and (run_copy / "cycles" / "001" / "eval.json").is_file(), r.output
+
+
 def test_a_truncated_config_is_refused_not_resumed_on_defaults(run_copy: Path) -> None:
     """config.yaml cut short before its model/policy/cbf settings: resuming on the defaults would train a
     different run (100 initial runs, 5 cycles) under the old one's name."""
