@@ -141,7 +141,7 @@ class RunDir:
                 # --force replaces a run, never a folder of the user's (a `--run .` typo emptied the project)
                 raise RunDirError(f"{path} is not empty and holds no stlctl run: choose a new --run")
             if not force:
-                why = "" if state.is_file() else " (no state.json: its creation was interrupted)"
+                why = "" if state.is_file() else " (no state.json: its creation was interrupted, or is under way)"
                 use = "" if why else f"--resume {path} to continue it or "  # --resume cannot open a half run
                 raise RunDirError(f"{path} already exists{why}; use {use}--force to replace it")
             hold(path)  # never replace a run another process is writing
