@@ -95,13 +95,26 @@ def _floats(text: str | None, default: str, n: int, where: str) -> np.ndarray:
         vals = np.array([float(v) for v in (text if text is not None else default).split()])
     except ValueError:
         raise UrdfError(f"{where}: expected {n} numbers, got {text!r}") from None
-    if vals.shape != (n,):
-        raise UrdfError(f"{where}: expected {n} numbers, got {text!r}")
+    if vals.shape != (n,) or not np.all(np.isfinite(vals)):
+        raise UrdfError(f"{where}: expected {n} finite numbers, got {text!r}")
     return vals
 
 
+def _check_inertial(link: ET.Element) -> None:
+    """Mass and inertia as PyBullet needs them: a NaN or infinite one made every state NaN from the
+    first step, a negative mass a SystemError inside PyBullet's inverse dynamics."""
+    name, inertial = link.get("name", "?"), link.find("inertial")
+    mass = inertial.find("mass") if inertial is not None else None
+    if mass is not None and not float(_floats(mass.get("value"), "0", 1, f"link {name!r} mass")[0]) >= 0:
+        raise UrdfError(f"link {name!r}: <mass value=...> must be >= 0, got {mass.get('value')!r}")
+    inertia = inertial.find("inertia") if inertial is not None else None
+    for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
+        if inertia is not None and inertia.get(key) is not None:
+            _floats(inertia.get(key), "0", 1, f"link {name!r} inertia {key}")
+
+
 def _joint(el: ET.Element) -> Joint:
-    name, kind = el.get("name", "?"), el.get("type", "?")
+    name, kind = el.get("name", ""), el.get("type", "?")
     if kind not in SUPPORTED:
         raise UrdfError(f"joint {name!r}: type {kind!r} is not supported (only {', '.join(SUPPORTED)})")
     parent, child, origin = el.find("parent"), el.find("child"), el.find("origin")
@@ -131,9 +144,12 @@ def _number(el: ET.Element | None, attr: str, default: float, joint: str) -> flo
     if el is None or el.get(attr) is None:
         return default
     try:
-        return float(el.get(attr, ""))
+        value = float(el.get(attr, ""))
     except ValueError:
+        value = math.nan
+    if math.isnan(value):
         raise UrdfError(f"joint {joint!r}: <{el.tag} {attr}=...> is not a number: {el.get(attr)!r}") from None
+    return value
 
 
 @lru_cache(maxsize=16)
@@ -144,9 +160,14 @@ def parse_urdf(path: Path) -> UrdfModel:
     except (OSError, ET.ParseError) as exc:
         raise UrdfError(f"cannot read URDF {path}: {exc}") from None
     links = tuple(el.get("name", "") for el in root_el.findall("link"))
+    for el in root_el.findall("link"):
+        _check_inertial(el)
     joints = tuple(_joint(el) for el in root_el.findall("joint"))
-    # PyBullet refuses these files only when it loads them (at the first run, "Cannot load URDF file")
+    # PyBullet refuses these files only when it loads them (at the first run, "Cannot load URDF file";
+    # a joint without a name crashed it)
     for kind, names in (("link", links), ("joint", [j.name for j in joints])):
+        if "" in names:
+            raise UrdfError(f"{path}: a {kind} without a name=...")
         twice = sorted({n for n in names if names.count(n) > 1})
         if twice:
             raise UrdfError(f"{path}: {kind} {twice[0]!r} is defined twice")

@@ -1071,6 +1071,54 @@
   - no movable joint
   exit:
   - 1
+- id: robot-urdf_mass_negative
+  argv:
+  - check
+  - traces_ok/p.stl
+  - --robot
+  - robots/urdf_mass_negative.yaml
+  expect:
+  - robots/urdf_mass_negative.yaml
+  - urdf
+  - must be >= 0
+  exit:
+  - 1
+- id: robot-urdf_inertia_nan
+  argv:
+  - check
+  - traces_ok/p.stl
+  - --robot
+  - robots/urdf_inertia_nan.yaml
+  expect:
+  - robots/urdf_inertia_nan.yaml
+  - urdf
+  - finite numbers
+  exit:
+  - 1
+- id: robot-urdf_origin_inf
+  argv:
+  - check
+  - traces_ok/p.stl
+  - --robot
+  - robots/urdf_origin_inf.yaml
+  expect:
+  - robots/urdf_origin_inf.yaml
+  - urdf
+  - finite numbers
+  exit:
+  - 1
+- id: robot-urdf_joint_unnamed
+  argv:
+  - check
+  - traces_ok/p.stl
+  - --robot
+  - robots/urdf_joint_unnamed.yaml
+  expect:
+  - robots/urdf_joint_unnamed.yaml
+  - urdf
+  - without a name
+  exit:
+  - 1
 - id: robot-directory
   argv:
   - check

@@ -270,8 +270,15 @@ urdfs = {"limit_text": (["base", "a"], [("j1", "base", "a", LIMIT.replace('"-2"'
          "link_twice": (["base", "a", "a"], [("j1", "base", "a", LIMIT)], "defined twice"),
          "no_limit": (["base", "a"], [("j1", "base", "a", "")], "needs <limit"),
          "no_joint": (["base"], [], "no movable joint")}
+texts = {name: f'<robot name="{name}">' + "".join(LINK.format(n) for n in links) + "".join(JOINT.format(*j) for j in joints) + "</robot>\n" for name, (links, joints, _) in urdfs.items()}
+good = texts["limit_text"].replace('"minus"', '"-2"')  # values PyBullet would turn into NaN states, a crash or a SystemError:
+for name, text, needle in [("mass_negative", good.replace('<mass value="1"/>', '<mass value="-1"/>', 1), "must be >= 0"),
+                           ("inertia_nan", good.replace('ixx="0.01"', 'ixx="nan"', 1), "finite numbers"),
+                           ("origin_inf", good.replace('<axis xyz="0 0 1"/>', '<origin xyz="0 inf 0"/><axis xyz="0 0 1"/>'), "finite numbers"),
+                           ("joint_unnamed", good.replace('<joint name="j1"', '<joint name=""'), "without a name")]:
+    texts[name], urdfs[name] = text, ([], [], needle)
 for name, (links, joints, needle) in urdfs.items():
-    (B / "robots" / "urdf" / f"{name}.urdf").write_text(f'<robot name="{name}">' + "".join(LINK.format(n) for n in links) + "".join(JOINT.format(*j) for j in joints) + "</robot>\n")
+    (B / "robots" / "urdf" / f"{name}.urdf").write_text(texts[name])
     robot(f"urdf_{name}", f"system: urdf\nurdf: urdf/{name}.urdf\ndt: 0.1\nstate: [q, dq]\ncontrols: {{tau: {{low: -1, high: 1}}}}\ninit: {{low: [0, 0], high: [0.1, 0]}}\nsignals:\n  p: {{map: link_position, link: a}}\n", "urdf", needle)
 case("robot-directory", ["check", "traces_ok/p.stl", "--robot", "robots"], ["robots", "directory"])
 case("robot-traversal-name", ["check", "traces_ok/p.stl", "--robot", "../../../etc/passwd"], ["passwd"])
