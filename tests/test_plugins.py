@@ -233,6 +233,8 @@ def test_bad_signal_maps(tmp_path: Path) -> None:
     via_numpy = GOOD.replace("lambda s: s * 2.0", "lambda s: torch.as_tensor(np.sin(s.numpy()))")
     assert "Can't call numpy() on Tensor that requires grad" in str(
         error_of(write(tmp_path, via_numpy, signals="b: {map: both}")))
+    only_traces = GOOD.replace("lambda s: s * 2.0", "lambda s: s[:, :, :] * 2.0")  # (B, T, n) only
+    assert "maps must take any shape (..., 2)" in str(error_of(write(tmp_path, only_traces, signals="b: {map: both}")))
     detached = GOOD.replace("lambda s: s * 2.0", "lambda s: s.detach() * 2.0")
     assert "is not differentiable in the state" in str(error_of(write(tmp_path, detached, signals="b: {map: both}")))
     with pytest.raises(DescriptorError, match="takes no arguments"):

@@ -211,10 +211,22 @@ def _probe_map(fn: SignalFn, n: int, fail: Any) -> int:
         raise fail("is not differentiable in the state: its result does not depend on the states through torch "
                    "operations (no .numpy(), .detach(), .item() or torch.no_grad inside)")
     if tuple(y.shape) == (2, 3):
-        return 1
-    if y.dim() != 3 or tuple(y.shape[:2]) != (2, 3):
+        dim = 1
+    elif y.dim() != 3 or tuple(y.shape[:2]) != (2, 3):
         raise fail(f"states of shape (2, 3, {n}) gave shape {tuple(y.shape)}; expected (2, 3, dim) or (2, 3)")
-    return int(y.shape[-1])
+    else:
+        dim = int(y.shape[-1])
+    for lead in ((), (4,)):  # stlctl also evaluates one state, and a batch of states, not only traces
+        try:
+            y = fn(torch.zeros(*lead, n, dtype=torch.float64))
+            shape = tuple(y.shape)
+        except Exception as exc:  # noqa: BLE001
+            raise fail(f"failed on states of shape {(*lead, n)} (maps must take any shape (..., {n})): "
+                       f"{describe(exc)}") from None
+        if shape not in ((*lead, dim), lead if dim == 1 else None):
+            raise fail(f"states of shape {(*lead, n)} gave shape {shape}; expected {(*lead, dim)} (maps must "
+                       f"take any shape (..., {n}))")
+    return dim
 
 
 def _as_columns(fn: SignalFn) -> SignalFn:
