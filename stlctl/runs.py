@@ -210,9 +210,9 @@ class RunDir:
     def state(self) -> dict[str, Any]:
         st = read_json(self.path / "state.json", "restore it from a copy")
         done = st.get("done") if isinstance(st, dict) else None
-        if not isinstance(done, list) or not all(isinstance(x, str) for x in done):
-            raise RunDirError(f"{self.path}/state.json: expected an object with a list 'done' of finished steps, "
-                              f"got {json.dumps(st)[:60]}")
+        if not isinstance(done, list) or not all(isinstance(x, str) and x.partition(":")[2].isdigit() for x in done):
+            raise RunDirError(f"{self.path}/state.json: expected an object with a list 'done' of finished steps "
+                              f"(\"model:2\"), got {json.dumps(st)[:60]}")
         return st
 
     def save_state(self, state: dict[str, Any]) -> None:

@@ -296,7 +296,8 @@ DAMAGED = [  # (file, content, the commands that read it): each says so in one l
     ("cycles/001/calibration.json", "{not json", [EVAL, EXPORT]),
     ("cycles/001/calibration.json", '{"lam_rows": [1]}', [EVAL, EXPORT]),
     ("config.yaml", b"\x80\x81", [REPORT, RESUME, EVAL]), ("config.yaml", "- a list", [REPORT, RESUME, EXPORT]),
-    ("state.json", '{"done": [5]}', [REPORT, RESUME, EVAL]),
+    ("state.json", '{"done": [5]}', [REPORT, RESUME, EVAL]), ("state.json", '{"done": ["init"]}', [REPORT, EVAL]),
+    ("state.json", '{"done": ["init:x", "model:1"]}', [REPORT, EVAL]),
 ]
 
 
@@ -318,6 +319,18 @@ def test_damaged_run_files_are_one_line_errors(run_copy: Path, name: str, conten
 DATA_DAMAGE = {"states_width": lambda S, U, M: (S[:, :3], U, M), "controls_length": lambda S, U, M: (S, U[:-3], M),
                "meta_not_object": lambda S, U, M: (S, U, "5"), "states_text": lambda S, U, M: (S.astype(str), U, M),
                "states_1d": lambda S, U, M: (S[:, 0], U, M)}
+
+
+@pytest.mark.parametrize("gone", ["data/run-00000.npz", "data/run-00002.npz", "data"])
+def test_removed_data_files_are_noticed(run_copy: Path, gone: str) -> None:
+    """A system-run file (or all of data/) removed by hand: the next model would train on the rest without a
+    word; collection.json recorded how many runs each cycle's collection made, so it is refused."""
+    import shutil
+
+    shutil.rmtree(run_copy / gone) if gone == "data" else (run_copy / gone).unlink()
+    r = cli("train", "--resume", run_copy, "--cycles", "2")
+    assert r.exit_code == 1 and "collection.json recorded" in r.output and "restore" in r.output, r.output
+    assert not (run_copy / "cycles" / "002").exists()
 
 
 @pytest.mark.parametrize("damage", sorted(DATA_DAMAGE))

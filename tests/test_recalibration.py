@@ -85,6 +85,8 @@ def test_an_interrupted_collection_resumes_to_the_same_runs_and_lambdas(trained:
     doc["lam_rows"] = expected_lambdas(trained, (2,)).tolist()  # what the file held after run index 2
     (run / "cycles" / "001" / "calibration.json").write_text(json.dumps(doc))
     (run / "state.json").write_text(json.dumps({"done": ["init:0", "model:1", "policy:1"]}))
+    recorded = json.loads((run / "collection.json").read_text())  # the collect step records its runs at its end
+    (run / "collection.json").write_text(json.dumps({k: v for k, v in recorded.items() if k == "0"}))
     invoke("train", "--resume", str(run))
     a = RunData.read(RunContext.open(trained).run).of("collect", 1)
     b = RunData.read(RunContext.open(run).run).of("collect", 1)

@@ -19,7 +19,7 @@ import torch
 
 from stlctl.learn.model import Transitions
 from stlctl.loop.seeds import Seeds
-from stlctl.runs import RunDir, RunDirError
+from stlctl.runs import RunDir, RunDirError, read_json
 
 
 @dataclass(frozen=True)
@@ -61,6 +61,22 @@ def _checked(r: DataRun) -> DataRun:
     return r
 
 
+def _all_there(run: RunDir, runs: tuple[DataRun, ...]) -> None:
+    """A RunDirError when data/ holds fewer runs of a cycle than ``collection.json`` recorded once that
+    cycle's collection ended: a file was removed, and training on the rest would go on unnoticed."""
+    try:
+        recorded = read_json(run.path / "collection.json", "") if (run.path / "collection.json").is_file() else {}
+    except RunDirError:  # a damaged record is reported where it is read (stlctl.loop.collection)
+        return
+    have = Counter((r.phase, r.cycle) for r in runs)
+    for k, rec in recorded.items() if isinstance(recorded, dict) else ():
+        want = rec.get("runs") if isinstance(rec, dict) and str(k).isdigit() else None
+        got = have["init" if int(k) == 0 else "collect", int(k)] if isinstance(want, int) else 0
+        if isinstance(want, int) and got < want:
+            raise RunDirError(f"{run.path / 'data'} holds {got} of the {want} system runs of cycle {k} that "
+                              "collection.json recorded (stlctl never removes one): restore the missing files")
+
+
 @dataclass(frozen=True)
 class RunData:
     runs: tuple[DataRun, ...]
@@ -75,6 +91,7 @@ class RunData:
             if widths and (r.states.shape[1], r.controls.shape[1]) != widths.most_common(1)[0][0]:
                 raise RunDirError(f"{r.path}: states {r.states.shape} and controls {r.controls.shape} do not match "
                                   f"the run's other files (n, m) = {widths.most_common(1)[0][0]}; remove or restore it")
+        _all_there(run, runs)
         return cls(runs, run.path)
 
     def of(self, phase: str, cycle: int | None = None) -> list[DataRun]:
