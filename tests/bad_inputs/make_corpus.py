@@ -277,7 +277,7 @@ for name, text, needle in [("mass_negative", good.replace('<mass value="1"/>', '
                            ("origin_inf", good.replace('<axis xyz="0 0 1"/>', '<origin xyz="0 inf 0"/><axis xyz="0 0 1"/>'), "finite numbers"),
                            ("joint_unnamed", good.replace('<joint name="j1"', '<joint name=""'), "without a name")]:
     texts[name], urdfs[name] = text, ([], [], needle)
-for name, (links, joints, needle) in urdfs.items():
+for name, (_, _, needle) in urdfs.items():
     (B / "robots" / "urdf" / f"{name}.urdf").write_text(texts[name])
     robot(f"urdf_{name}", f"system: urdf\nurdf: urdf/{name}.urdf\ndt: 0.1\nstate: [q, dq]\ncontrols: {{tau: {{low: -1, high: 1}}}}\ninit: {{low: [0, 0], high: [0.1, 0]}}\nsignals:\n  p: {{map: link_position, link: a}}\n", "urdf", needle)
 case("robot-directory", ["check", "traces_ok/p.stl", "--robot", "robots"], ["robots", "directory"])
