@@ -65,8 +65,8 @@ def hold(run: Path) -> None:
         os.close(fd)
         pid = holder(run)
         who = f"pid {pid}" if pid else "another process"
-        raise RunInUseError(f"{run} is in use by {who} (a train, collect, train-model or train-policy); "
-                            "wait for it to finish, or stop it, then run this again") from None
+        raise RunInUseError(f"{run} is in use by {who} (a train, collect, train-model, train-policy, or an eval "
+                            "recording its step); wait for it to finish, or stop it, then run this again") from None
     os.ftruncate(fd, 0)
     os.write(fd, f"{os.getpid()}\n".encode())
     _HELD[key] = fd
