@@ -11,6 +11,8 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from stlctl.errors import UserError
+
 
 def _file_mode() -> int:
     """What ``open()`` would give a new file: 0o666 less the umask (mkstemp's own 0o600 would make
@@ -22,7 +24,10 @@ def _file_mode() -> int:
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):  # a file where a folder should be (e.g. RUN/plots replaced)
+        raise UserError(f"cannot write {path}: {path.parent} or a folder above it is a file, not a folder") from None
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     except OSError as exc:  # name the file being written, not its temporary name (same errno, same subclass)

@@ -396,6 +396,17 @@ def test_force_never_empties_a_folder_that_holds_no_run(tmp_path: Path, run_copy
     assert r.exit_code == 0 and (run_copy / "cycles" / "001" / "eval.json").is_file(), r.output
 
 
+def test_a_folder_of_the_run_replaced_by_a_file_is_one_line(run_copy: Path) -> None:
+    """RUN/plots replaced by a file: the first plot of a resumed run was a FileExistsError traceback."""
+    import shutil
+
+    shutil.rmtree(run_copy / "plots")
+    (run_copy / "plots").write_text("not a folder")
+    r = cli("train", "--resume", run_copy, "--cycles", "2")
+    assert r.exit_code == 1 and "Traceback" not in r.output, r.output
+    assert "plots or a folder above it is a file, not a folder" in " ".join(r.output.split()), r.output
+
+
 def test_a_truncated_config_is_refused_not_resumed_on_defaults(run_copy: Path) -> None:
     """config.yaml cut short before its model/policy/cbf settings: resuming on the defaults would train a
     different run (100 initial runs, 5 cycles) under the old one's name."""
