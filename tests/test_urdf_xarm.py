@@ -20,7 +20,10 @@ joints: [joint1, joint2, joint3, joint4, joint5, joint6]
 control: torque
 joint_damping: 0.5
 dt: "1/6"
-substeps: 50
+# 4.2 kHz physics: PyBullet applies joint damping explicitly, stable only for h < 2*I/d = 0.32 ms on the
+# 7.9e-5 kg*m^2 flange (joint6); at 50 substeps (h = 3.3 ms) joint6 spun to +-100 rad/s while training.
+# More substeps rather than less damping: the torque boxes stay sized for 0.5 (about 2 rad/s per N*m).
+substeps: 700
 base: {position: [0, 0, 0], rpy: [0, 0, 0]}
 state: [q1, q2, q3, q4, q5, q6, dq1, dq2, dq3, dq4, dq5, dq6]
 controls:
@@ -67,6 +70,7 @@ def test_xarm_descriptor_checks_and_trains(tmp_path):
     checked = _stlctl("check", "reach.stl", "--robot", "xarm6.yaml", cwd=tmp_path)
     assert checked.returncode == 0, checked.stderr
     assert "p not in obs" in checked.stdout and "convex quadratic" in checked.stdout
+    assert "damping" not in checked.stderr  # the fixed descriptor is stable
     shown = _stlctl("robots", "show", "xarm6.yaml", "--spec", "reach.stl", "--out", "x.png", "--width", "64",
                     "--height", "48", cwd=tmp_path)
     assert shown.returncode == 0, shown.stderr
@@ -101,3 +105,70 @@ def test_a_relative_urdf_still_resolves_from_the_run_directory(tmp_path):
     assert copied.n_state == 12 and set(copied.signals) == {"p", "tilt"}
     assert "# " not in XARM.split("urdf:")[1].split("\n")[0]  # the line had no comment to keep
     assert str(arms / "xarm" / "xarm6_robot.urdf") in (run.path / "robot.yaml").read_text()
+
+
+UNSTABLE = XARM.replace("substeps: 700", "substeps: 50")  # the test's old values, which QA saw blow up
+
+
+def test_joint_damping_too_stiff_for_the_substep_warns_with_the_fix(tmp_path):
+    from stlctl.robots.descriptor import load_robot
+    from stlctl.robots.urdf_stability import damping_warnings
+
+    (tmp_path / "old.yaml").write_text(UNSTABLE)
+    (tmp_path / "new.yaml").write_text(XARM)
+    old = damping_warnings(load_robot(tmp_path / "old.yaml"))
+    assert len(old) == 1, old  # only the flange: joint5's d*h/I is 0.4, far from 2
+    text = old[0]
+    assert text.startswith(f"{tmp_path / 'old.yaml'}: joint joint6: damping 0.5 ")
+    assert "7.91e-05 kg*m^2" in text and "h = dt / substeps = 3.33 ms" in text and "2*I/d = 0.317 ms" in text
+    assert "substeps: 659 or more" in text and "joint_damping: 0.037 or less" in text
+    assert damping_warnings(load_robot(tmp_path / "new.yaml")) == []
+    (tmp_path / "vel.yaml").write_text(UNSTABLE.replace("control: torque", "control: velocity"))
+    assert damping_warnings(load_robot(tmp_path / "vel.yaml")) == []  # velocity motors hold it
+    # each suggested fix really is quiet
+    for fix in ("substeps: 659", "joint_damping: 0.037"):
+        key = fix.split(":")[0]
+        fixed = tmp_path / f"{key}.yaml"
+        lines = [fix if line.startswith(f"{key}:") else line for line in UNSTABLE.splitlines()]
+        fixed.write_text("\n".join(lines) + "\n")
+        assert damping_warnings(load_robot(fixed)) == [], fix
+
+
+def test_shipped_arms_and_other_systems_have_no_damping_warning():
+    from stlctl.robots.descriptor import load_robot
+    from stlctl.robots.urdf_stability import damping_warnings
+
+    for name in ("iiwa", "panda", "baxter", "point_mass", "unicycle", "firefighting"):
+        assert damping_warnings(load_robot(name)) == [], name
+
+
+def test_check_and_train_print_the_damping_warning(tmp_path, monkeypatch):
+    from typer.testing import CliRunner
+
+    from stlctl.api import training
+    from stlctl.cli import app
+
+    (tmp_path / "old.yaml").write_text(UNSTABLE)
+    (tmp_path / "new.yaml").write_text(XARM)
+    (tmp_path / "reach.stl").write_text(SPEC)
+    runner = CliRunner()
+    line = f"warning: {tmp_path / 'old.yaml'}: joint joint6: damping 0.5"
+    checked = runner.invoke(app, ["check", str(tmp_path / "reach.stl"), "--robot", str(tmp_path / "old.yaml")])
+    assert checked.exit_code == 0, checked.output
+    assert line in checked.stderr and line not in checked.stdout
+    doc = json.loads(runner.invoke(app, ["check", str(tmp_path / "reach.stl"), "--robot", str(tmp_path / "old.yaml"),
+                                         "--json"]).stdout)
+    assert len(doc["warnings"]) == 1 and doc["warnings"][0].startswith(line.removeprefix("warning: "))
+    assert doc["start_violations"] == [] and "barriers" in doc  # the existing keys stay
+    doc = json.loads(runner.invoke(app, ["check", str(tmp_path / "reach.stl"), "--robot", str(tmp_path / "new.yaml"),
+                                         "--json"]).stdout)
+    assert doc["warnings"] == []
+
+    def stop(*args, **kwargs):  # the run has started (and warned): stop before any physics
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(training, "train", stop)
+    trained = runner.invoke(app, ["train", str(tmp_path / "reach.stl"), "--robot", str(tmp_path / "old.yaml"),
+                                  "--run", str(tmp_path / "run")])
+    assert trained.exit_code == 130, trained.output
+    assert trained.stderr.count("warning: ") == 1 and line in trained.stderr

@@ -80,8 +80,9 @@ def _verdict(formula: Any, sig: dict[str, Any], strict_until: bool, length: int)
 
 
 # ---------------------------------------------------------------- --json documents
-def check_doc(checked: Any, violations: list[Any]) -> dict[str, Any]:
-    """``stlctl check --json``: the checked spec as data."""
+def check_doc(checked: Any, violations: list[Any], warnings: list[str] | None = None) -> dict[str, Any]:
+    """``stlctl check --json``: the checked spec as data; ``warnings``: the robot descriptor's (texts as
+    check prints them after ``warning:``, e.g. a urdf arm's joint damping too stiff for its substep)."""
     s, rob = checked.spec, checked.robot
     dims = checked.signal_dims or {}
     return {"spec": s.source.name, "robot": rob.name if rob is not None else None, "horizon": s.horizon,
@@ -90,7 +91,8 @@ def check_doc(checked: Any, violations: list[Any]) -> dict[str, Any]:
             "barriers": [{"steps": [b.a, b.b], "label": b.label, "class": b.kind,
                           "variables": [f"{n}[{k}]" for n, k in b.variables]} for b in s.barriers],
             "start_violations": [{"part": v.part, "conjunct": v.text, "fraction": v.fraction, "starts": v.starts}
-                                 for v in violations]}
+                                 for v in violations],
+            "warnings": list(warnings or [])}
 
 
 def robots_doc(entries: list[Any]) -> list[dict[str, Any]]:

@@ -38,11 +38,12 @@ def check(
         c = check_spec(spec, robot, dt, steps)
         s, rob = c.spec, c.robot
         starts = _start_warnings(c)
+        notes = _descriptor_warnings(rob)
         if as_json:
             from stlctl.api.jsonout import dumps
             from stlctl.api.scripting import check_doc
 
-            sys.stdout.write(dumps(check_doc(c, starts), indent=2) + "\n")
+            sys.stdout.write(dumps(check_doc(c, starts, notes), indent=2) + "\n")
             return
         tree = Tree(f"[bold]{spec}[/bold]" + (f"  (robot {rob.name})" if rob else ""))
         stack = [tree]
@@ -74,6 +75,8 @@ def check(
             out.print("safety: none (no safety filter rows)")
         for v in starts:
             err.print(f"warning: {v.message()}", markup=False)
+        for note in notes:
+            err.print(f"warning: {note}", markup=False)
 
 
 def _start_warnings(c: Any) -> list[Any]:
@@ -83,6 +86,16 @@ def _start_warnings(c: Any) -> list[Any]:
     from stlctl.api.authoring import start_violations
 
     return start_violations(c.spec, c.robot, 1000)
+
+
+def _descriptor_warnings(robot: Any) -> list[str]:
+    """The descriptor's own problems that do not stop a run (a urdf arm's joint damping too stiff for
+    its physics substep: stlctl/robots/urdf_stability.py); each text starts with the descriptor's path."""
+    if robot is None:
+        return []
+    from stlctl.robots.urdf_stability import damping_warnings
+
+    return damping_warnings(robot)
 
 
 @app.command()

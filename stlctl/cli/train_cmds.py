@@ -8,7 +8,7 @@ from typing import Annotated, Any
 
 import typer
 
-from stlctl.cli.app import PresetOpt, RobotOpt, SetOpt, app, boundary, out
+from stlctl.cli.app import PresetOpt, RobotOpt, SetOpt, app, boundary, err, out
 from stlctl.cli.render import eval_json, eval_table, progress_bars, settings_table
 
 RunArg = Annotated[Path, typer.Argument(help="Run directory.")]
@@ -70,6 +70,10 @@ def train(
             ctx = api.new_run(spec, robot, run_dir, _overrides(sets, preset, seed=seed, cycles=cycles, device=device),
                               force)
         out.print(f"run directory: [bold]{ctx.run.path}[/bold]")
+        from stlctl.robots.urdf_stability import damping_warnings
+
+        for note in damping_warnings(ctx.robot):  # once, before the first physics step (stderr, as check)
+            err.print(f"warning: {note}", markup=False)
         tb = None
         if tensorboard:
             from stlctl.api import tensorboard as tb_api

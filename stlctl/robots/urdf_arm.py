@@ -21,7 +21,8 @@ Joint limits are PyBullet's: it enforces the URDF's lower/upper limits of revolu
 joints with limit constraints; the initial states are checked against them when the descriptor
 loads. Joint damping (the descriptor's ``joint_damping``, else each joint's URDF value) is set on
 every controlled joint with ``changeDynamics``; PyBullet applies it explicitly, which is stable
-only for ``h < 2 I / c`` (the lightest link's inertia I), so light wrists need fast physics.
+only for ``h < 2 I / c`` (the lightest link's inertia I), so light wrists need fast physics
+(``stlctl check`` and ``train`` warn otherwise: :mod:`stlctl.robots.urdf_stability`).
 Link linear/angular damping is zeroed and PyBullet's default velocity motors are disabled in
 torque mode, so damping and the applied torque are the only non-conservative forces. Movable
 joints that are not controlled are held by position motors at ``params.hold`` (default 0).
