@@ -13,25 +13,29 @@ foreground, because every episode is reseeded from ``(seed, index, mode)``
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import multiprocessing as mp
 import os
 import signal
 import time
-import traceback
 from multiprocessing.connection import Connection
 from typing import Any
 
-from stlctl.errors import UserError
 from stlctl.loop.context import RunContext
 from stlctl.loop.evaluate import CycleEval
-from stlctl.loop.parallel import EvaluationWorkerError, can_fork, die_with_parent, usable_cpus
+from stlctl.loop.parallel import (
+    EvaluationUserError,
+    can_fork,
+    child_failure,
+    die_with_parent,
+    report_to_parent,
+    usable_cpus,
+)
 from stlctl.loop.steps import eval_step
 
-
-class BackgroundEvalError(UserError):
-    """A user error (a full disk, a damaged file) raised by a cycle's evaluation in the background."""
+# A user error (a full disk, a damaged file) raised by a cycle's evaluation in the background: the
+# same one-line error as from an evaluation worker, its message starting "cycle k's evaluation: ".
+BackgroundEvalError = EvaluationUserError
 
 
 def can_overlap(ctx: RunContext) -> bool:
@@ -65,28 +69,20 @@ class BackgroundEval:
         return self
 
     def _child(self, conn: Connection, parent_end: Connection, parent: int) -> None:
-        """The child's whole life; it leaves by ``os._exit`` (see :func:`stlctl.loop.parallel._worker`)."""
+        """The child's whole life (it leaves by ``os._exit``: :func:`~stlctl.loop.parallel.report_to_parent`)."""
         import torch
 
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle: it stops us
         parent_end.close()
         torch.set_num_threads(1)
         die_with_parent(parent)
-        code = 1
-        t0 = time.perf_counter()
-        try:
+
+        def evaluate() -> tuple[dict[str, Any], float]:
+            t0 = time.perf_counter()
             rec = eval_step(self._ctx, self.k, log=False)
-            conn.send(("done", rec.as_dict(), time.perf_counter() - t0))
-            code = 0
-        except UserError as exc:
-            with contextlib.suppress(Exception):
-                conn.send(("user", str(exc)))
-        except BaseException:
-            with contextlib.suppress(Exception):
-                conn.send(("error", traceback.format_exc()))
-        finally:
-            conn.close()
-            os._exit(code)
+            return rec.as_dict(), time.perf_counter() - t0
+
+        report_to_parent(conn, evaluate)
 
     def join(self) -> CycleEval:
         """Wait for the child; its record, or its error raised here."""
@@ -100,12 +96,10 @@ class BackgroundEval:
             self._proc.join()
             self._conn.close()
             self.waited = time.perf_counter() - t0
-        if msg[0] == "user":
-            raise BackgroundEvalError(f"cycle {self.k}'s evaluation: {msg[1]}")
         if msg[0] != "done":
-            raise EvaluationWorkerError(f"cycle {self.k}'s evaluation failed in its background process:\n{msg[1]}")
-        self.seconds = float(msg[2])
-        return CycleEval.from_dict(msg[1])
+            raise child_failure(msg, f"cycle {self.k}'s evaluation: ", f"cycle {self.k}'s background evaluation")
+        doc, self.seconds = msg[1]
+        return CycleEval.from_dict(doc)
 
     def cancel(self) -> None:
         """Stop the child (the parent was interrupted or failed): the step stays to do."""

@@ -143,28 +143,17 @@ def run_episodes(job: EvalJob, workers: int = 1,
     return runs
 
 
-def _worker(lo: int, hi: int, conn: Connection) -> None:
-    """A child's whole life: its chunk, one message per episode, then ``done`` (or ``error``).
+def report_to_parent(conn: Connection, work: Callable[[], Any]) -> None:
+    """A forked child's life after its setup: ``("done", work())`` on ``conn``, or ``("user", message)``
+    for a user error, or ``("error", traceback)``; then it leaves by ``os._exit``.
 
-    It leaves by ``os._exit``: the fork copied the parent's locks in whatever state its other
-    threads held them (a progress display, logging), and the normal exit path (flushing a
-    redirected ``sys.stdout``, finalisers) could wait on one forever.
+    ``os._exit``, because the fork copied the parent's locks in whatever state its other threads
+    held them (a progress display, logging), and the normal exit path (flushing a redirected
+    ``sys.stdout``, finalisers) could wait on one forever.
     """
-    torch.set_num_threads(1)  # one process per core; torch's own threads would fight the others
-    for end in _PARENT_ENDS:  # copies of the parent's read ends (ours and earlier siblings'): were they
-        end.close()  # left open, a dead parent would not break our pipe and a full one would block forever
-    die_with_parent(_PARENT_PID)
     code = 1
     try:
-        job = _JOB
-        if job is None:
-            raise RuntimeError("evaluation worker started without a job (not forked by run_episodes?)")
-        system = job.robot.make_system()
-        try:
-            run_chunk(job, system, lo, hi, lambda mode, i, ep: conn.send(("episode", mode, i, ep)))
-        finally:
-            system.close()
-        conn.send(("done",))
+        conn.send(("done", work()))
         code = 0
     except UserError as exc:
         with contextlib.suppress(Exception):
@@ -175,6 +164,34 @@ def _worker(lo: int, hi: int, conn: Connection) -> None:
     finally:
         conn.close()
         os._exit(code)
+
+
+def child_failure(msg: tuple, user_prefix: str, what: str) -> Exception:
+    """The exception for a child's failure message: its user error as one line (after
+    ``user_prefix``), anything else as a bug report saying ``what`` failed, with the child's traceback."""
+    if msg[0] == "user":
+        return EvaluationUserError(f"{user_prefix}{msg[1]}")
+    return EvaluationWorkerError(f"{what} failed in a worker process:\n{msg[1]}")
+
+
+def _worker(lo: int, hi: int, conn: Connection) -> None:
+    """A child's whole life: its chunk, one message per episode, then ``done`` (or what went wrong)."""
+    torch.set_num_threads(1)  # one process per core; torch's own threads would fight the others
+    for end in _PARENT_ENDS:  # copies of the parent's read ends (ours and earlier siblings'): were they
+        end.close()  # left open, a dead parent would not break our pipe and a full one would block forever
+    die_with_parent(_PARENT_PID)
+
+    def chunk() -> None:
+        job = _JOB
+        if job is None:
+            raise RuntimeError("evaluation worker started without a job (not forked by run_episodes?)")
+        system = job.robot.make_system()
+        try:
+            run_chunk(job, system, lo, hi, lambda mode, i, ep: conn.send(("episode", mode, i, ep)))
+        finally:
+            system.close()
+
+    report_to_parent(conn, chunk)
 
 
 def _run_forked(job: EvalJob, workers: int, store: Callable[[str, int, Episode], None]) -> None:
@@ -208,11 +225,8 @@ def _run_forked(job: EvalJob, workers: int, store: Callable[[str, int, Episode],
                     store(msg[1], msg[2], msg[3])
                 elif msg[0] == "done":
                     del pending[conn]
-                elif msg[0] == "user":
-                    raise EvaluationUserError(msg[1])
                 else:
-                    raise EvaluationWorkerError(f"evaluation of episodes {lo}..{hi - 1} failed in a worker "
-                                                f"process:\n{msg[1]}")
+                    raise child_failure(msg, "", f"evaluation of episodes {lo}..{hi - 1}")
     finally:
         _JOB = None
         _PARENT_ENDS.clear()

@@ -40,6 +40,16 @@ def table_markdown(rows: list[CycleEval]) -> str:
 BESIDE = "eval beside training"  # the timings key of background evaluation's overlapped seconds
 
 
+def phases(secs: dict[str, float], beside: float, fmt: str) -> str:
+    """``init 7 s, ..., eval 79 s (68 s of it beside training)``: seconds per phase, and the part of
+    evaluation that ran in the background while the next cycle trained (shown when it rounds above 0)."""
+    def part(k: str, v: float) -> str:
+        extra = f" ({beside:{fmt}} s of it beside training)" if k == "eval" and float(f"{beside:{fmt}}") else ""
+        return f"{k} {v:{fmt}} s{extra}"
+
+    return ", ".join(part(k, v) for k, v in secs.items())
+
+
 def write_report(run: RunDir, title: str, timings: dict[str, float] | None = None) -> Path:
     rows = cycle_rows(run)
     parts = [f"# {title}", "", "Evaluation after each cycle on random initial states (classical robustness).", "",
@@ -56,10 +66,8 @@ def write_report(run: RunDir, title: str, timings: dict[str, float] | None = Non
                   f"{last.filter_ms_p99:.3f} ms p99; infeasible filter steps "
                   f"{last.infeasible_steps}.", ""]
     if timings:
-        beside = timings.get(BESIDE, 0.0)  # background evaluation that ran while the next cycle trained
-        shown = [f"{k} {v:.1f} s" + (f" ({beside:.1f} s of it beside training)" if k == "eval" and beside else "")
-                 for k, v in timings.items() if k != BESIDE]
-        parts += ["Wall time per phase: " + ", ".join(shown), ""]
+        secs = {k: v for k, v in timings.items() if k != BESIDE}
+        parts += ["Wall time per phase: " + phases(secs, timings.get(BESIDE, 0.0), ".1f"), ""]
     plots = sorted(run.plots.glob("*.png"))
     parts += [f"![{p.stem}](plots/{p.name})" for p in plots]
     path = run.path / "report.md"
@@ -104,9 +112,7 @@ def phase_line(run: RunDir) -> str:
             secs[m["step"]] = secs.get(m["step"], 0.0) + float(m["seconds"])
             beside += float(m.get("overlapped") or 0.0)
     total = sum(secs.values()) - beside
-    parts = [f"{k} {v:.0f} s" + (f" ({beside:.0f} s of it beside training)" if k == "eval" and beside >= 0.5 else "")
-             for k, v in secs.items()]
-    text = "wall time: " + ", ".join(parts) + f"; total {total / 60:.1f} min"
+    text = "wall time: " + phases(secs, beside, ".0f") + f"; total {total / 60:.1f} min"
     rows = cycle_rows(run)
     if rows and "cbf" in rows[-1].modes:
         c = rows[-1].modes["cbf"]

@@ -87,10 +87,11 @@ class RunData:
         files = run.data_files()  # iter_runs reads them in this order, and names a damaged one
         runs = tuple(_checked(DataRun(p, *item)) for p, item in zip(files, run.iter_runs(files), strict=True))
         widths = Counter((r.states.shape[1], r.controls.shape[1]) for r in runs)
+        usual = widths.most_common(1)[0][0] if widths else None
         for r in runs:  # the run's own width is the one most files share: a file that differs is the damaged one
-            if widths and (r.states.shape[1], r.controls.shape[1]) != widths.most_common(1)[0][0]:
+            if (r.states.shape[1], r.controls.shape[1]) != usual:
                 raise RunDirError(f"{r.path}: states {r.states.shape} and controls {r.controls.shape} do not match "
-                                  f"the run's other files (n, m) = {widths.most_common(1)[0][0]}; remove or restore it")
+                                  f"the run's other files (n, m) = {usual}; remove or restore it")
         _all_there(run, runs)
         return cls(runs, run.path)
 

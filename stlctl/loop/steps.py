@@ -190,7 +190,7 @@ def evaluate_cycle(ctx: RunContext, k: int, episodes: int | None = None) -> tupl
 
     # the data cycle k's policy was trained on and collected: no later cycle's runs (which a
     # background evaluation may see appear meanwhile, or a re-evaluation find on disk)
-    data = [r for r in RunData.read(ctx.run).runs if r.phase == "init" or r.cycle <= k]
+    data = [r for r in RunData.read(ctx.run).runs if r.cycle <= k]  # init runs are cycle 0
     tick = ctx.tick(f"cycle {k}: evaluate ({episodes} starts x 2)", 2 * episodes)
     res = evaluate(ctx.spec, ctx.robot, make_agent, episodes, seeds.evaluation(k), MODES, ctx.cfg.emergency_stop,
                    tick, workers=ctx.cfg.eval_workers)
