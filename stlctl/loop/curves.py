@@ -40,6 +40,15 @@ def curves_of(run: Any, k: int) -> tuple[dict[str, Any], dict[str, Any]]:
     return model, policy
 
 
+def _legend_or_note(ax: Any, note: str) -> None:
+    """A legend when the panel has curves; else a note (matplotlib warns on an empty legend, and
+    ``stlctl train`` would print that warning in the middle of its progress)."""
+    if ax.get_lines():
+        ax.legend()
+    else:
+        ax.text(0.5, 0.5, note, ha="center", va="center", transform=ax.transAxes, color="0.4")
+
+
 def plot_learning(run: Any, k: int, path: Path) -> Path | None:
     """``path``: model loss per epoch (log scale) beside the policy objective per iteration."""
     model, policy = curves_of(run, k)
@@ -60,12 +69,12 @@ def plot_learning(run: Any, k: int, path: Path) -> Path | None:
     a.set(xlabel="epoch", ylabel="model loss (standardised MSE)", title=f"cycle {k}: model")
     if model.get("train_loss"):
         a.set_yscale("log")
-    a.legend()
+    _legend_or_note(a, "no model curve recorded for this cycle")
     obj = [y for y in policy.get("objective", []) if y is not None]
     if obj:
         b.plot(range(1, len(obj) + 1), obj, label="objective (batch)")
     b.set(xlabel="iteration", ylabel="smooth robustness under the model", title=f"cycle {k}: policy")
-    b.legend()
+    _legend_or_note(b, "no policy curve recorded for this cycle")
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=100)
