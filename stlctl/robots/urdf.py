@@ -26,12 +26,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from stlctl.robots.urdf_values import UrdfError, check_inertial, floats, number
+
 MOVABLE = ("revolute", "continuous", "prismatic")
 SUPPORTED = (*MOVABLE, "fixed")
-
-
-class UrdfError(ValueError):
-    """The URDF cannot be read or modelled; the caller adds the descriptor file and key."""
 
 
 def rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
@@ -90,29 +88,6 @@ class UrdfModel:
         return path[::-1]
 
 
-def _floats(text: str | None, default: str, n: int, where: str) -> np.ndarray:
-    try:
-        vals = np.array([float(v) for v in (text if text is not None else default).split()])
-    except ValueError:
-        raise UrdfError(f"{where}: expected {n} numbers, got {text!r}") from None
-    if vals.shape != (n,) or not np.all(np.isfinite(vals)):
-        raise UrdfError(f"{where}: expected {n} finite numbers, got {text!r}")
-    return vals
-
-
-def _check_inertial(link: ET.Element) -> None:
-    """Mass and inertia as PyBullet needs them: a NaN or infinite one made every state NaN from the
-    first step, a negative mass a SystemError inside PyBullet's inverse dynamics."""
-    name, inertial = link.get("name", "?"), link.find("inertial")
-    mass = inertial.find("mass") if inertial is not None else None
-    if mass is not None and not float(_floats(mass.get("value"), "0", 1, f"link {name!r} mass")[0]) >= 0:
-        raise UrdfError(f"link {name!r}: <mass value=...> must be >= 0, got {mass.get('value')!r}")
-    inertia = inertial.find("inertia") if inertial is not None else None
-    for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
-        if inertia is not None and inertia.get(key) is not None:
-            _floats(inertia.get(key), "0", 1, f"link {name!r} inertia {key}")
-
-
 def _joint(el: ET.Element) -> Joint:
     name, kind = el.get("name", ""), el.get("type", "?")
     if kind not in SUPPORTED:
@@ -120,10 +95,10 @@ def _joint(el: ET.Element) -> Joint:
     parent, child, origin = el.find("parent"), el.find("child"), el.find("origin")
     if parent is None or child is None:
         raise UrdfError(f"joint {name!r}: needs <parent link=...> and <child link=...>")
-    xyz = _floats(origin.get("xyz") if origin is not None else None, "0 0 0", 3, f"joint {name!r} xyz")
-    rpy = _floats(origin.get("rpy") if origin is not None else None, "0 0 0", 3, f"joint {name!r} rpy")
+    xyz = floats(origin.get("xyz") if origin is not None else None, "0 0 0", 3, f"joint {name!r} xyz")
+    rpy = floats(origin.get("rpy") if origin is not None else None, "0 0 0", 3, f"joint {name!r} rpy")
     ax_el = el.find("axis")
-    axis = _floats(ax_el.get("xyz") if ax_el is not None else None, "1 0 0", 3, f"joint {name!r} axis")
+    axis = floats(ax_el.get("xyz") if ax_el is not None else None, "1 0 0", 3, f"joint {name!r} axis")
     norm = float(np.linalg.norm(axis))
     if kind in MOVABLE and norm < 1e-12:
         raise UrdfError(f"joint {name!r}: zero axis")
@@ -131,37 +106,27 @@ def _joint(el: ET.Element) -> Joint:
     if kind in ("revolute", "prismatic") and lim is None:  # PyBullet refuses the file without it
         raise UrdfError(f"joint {name!r}: a {kind} joint needs <limit lower=... upper=... effort=... velocity=...>")
     # As PyBullet reads them: a missing lower is 0, a missing upper -1, and lower > upper means no limit.
-    lower, upper = _number(lim, "lower", 0.0, name), _number(lim, "upper", -1.0, name)
+    lower, upper = number(lim, "lower", 0.0, name), number(lim, "upper", -1.0, name)
     if kind not in ("revolute", "prismatic") or lower > upper:
         lower, upper = -math.inf, math.inf
     return Joint(name, kind, parent.get("link", ""), child.get("link", ""), rpy_matrix(*rpy), xyz,
                  axis if kind == "prismatic" or norm == 0 else axis / norm, lower, upper,
-                 _number(lim, "effort", math.inf, name), _number(dyn, "damping", 0.0, name))
-
-
-def _number(el: ET.Element | None, attr: str, default: float, joint: str) -> float:
-    """A joint's ``<limit>`` / ``<dynamics>`` attribute (``default`` when the element or attribute is absent)."""
-    if el is None or el.get(attr) is None:
-        return default
-    try:
-        value = float(el.get(attr, ""))
-    except ValueError:
-        value = math.nan
-    if math.isnan(value):
-        raise UrdfError(f"joint {joint!r}: <{el.tag} {attr}=...> is not a number: {el.get(attr)!r}") from None
-    return value
+                 number(lim, "effort", math.inf, name), number(dyn, "damping", 0.0, name))
 
 
 @lru_cache(maxsize=16)
 def parse_urdf(path: Path) -> UrdfModel:
     """Read the link tree of ``path``; raises :class:`UrdfError` for files that are not a tree."""
-    try:
-        root_el = ET.parse(path).getroot()
+    try:  # as PyBullet's tinyxml2 reads it: up to a NUL, blank lines before <?xml allowed (pybullet_data has both)
+        data = Path(path).read_bytes().split(b"\0", 1)[0]
+        root_el = ET.fromstring(data.lstrip() if data.lstrip().startswith(b"<?xml") else data)
     except (OSError, ET.ParseError) as exc:
         raise UrdfError(f"cannot read URDF {path}: {exc}") from None
+    if root_el.tag != "robot":  # an SDF or MJCF file: PyBullet's loadURDF refuses it too
+        raise UrdfError(f"{path} is not a URDF: its root element is <{root_el.tag}>, not <robot>")
     links = tuple(el.get("name", "") for el in root_el.findall("link"))
     for el in root_el.findall("link"):
-        _check_inertial(el)
+        check_inertial(el)
     joints = tuple(_joint(el) for el in root_el.findall("joint"))
     # PyBullet refuses these files only when it loads them (at the first run, "Cannot load URDF file";
     # a joint without a name crashed it)

@@ -1,0 +1,81 @@
+"""``system: urdf`` on URDF files as other tools write them: what PyBullet loads, stlctl loads too,
+and a file that is no URDF at all is one ``urdf:`` error naming it (qa_robots)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pybullet_data
+import pytest
+import torch
+import yaml
+
+from stlctl.robots.descriptor import DescriptorError, load_robot
+
+DATA = Path(pybullet_data.getDataPath())
+INERTIAL = '<inertial><mass value="1"/><inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/></inertial>'
+ARM = f"""<robot name="a">
+  <link name="base">{INERTIAL}</link>
+  <link name="l1">{INERTIAL}</link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><origin xyz="0 0 0.5"/>
+    <axis xyz="0 1 0"/><limit lower="-2" upper="2" effort="10" velocity="1"/></joint>
+</robot>
+"""
+
+
+def _descriptor(tmp_path: Path, urdf: str, n: int = 1, link: str = "l1") -> Path:
+    d = {"system": "urdf", "urdf": urdf, "dt": 0.1, "substeps": 10,
+         "state": [f"q{i}" for i in range(n)] + [f"dq{i}" for i in range(n)],
+         "controls": {f"u{i}": {"low": -1, "high": 1} for i in range(n)},
+         "init": {"low": [0.0] * 2 * n, "high": [0.0] * 2 * n},
+         "signals": {"p": {"map": "link_position", "link": link}}}
+    path = tmp_path / "arm.yaml"
+    path.write_text(yaml.safe_dump(d))
+    return path
+
+
+@pytest.mark.parametrize("text", ["\n\n" + '<?xml version="1.0"?>\n' + ARM, ARM + "\0", "\n  " + ARM])
+def test_files_pybullet_loads_load(tmp_path, text):
+    """Blank lines before the XML declaration (pybullet_data's biped2d_pybullet.urdf) and a NUL at the
+    end (its humanoid.urdf): PyBullet's parser takes both; stlctl refused them as malformed XML."""
+    (tmp_path / "a.urdf").write_bytes(text.encode())
+    robot = load_robot(_descriptor(tmp_path, "a.urdf"))
+    system = robot.make_system()
+    try:
+        system.reset(np.zeros(2))
+        assert system.step(np.zeros(1)).shape == (2,)
+    finally:
+        system.close()
+
+
+def test_biped2d_from_pybullet_data_with_the_limits_pybullet_reads(tmp_path):
+    """Its ``lower="-1.57."`` is -1.57 to PyBullet (C atof); stlctl said "not a number". The torch
+    kinematics and the simulated arm must agree on every limit and frame."""
+    robot = load_robot(_descriptor(tmp_path, "pybullet_data:biped/biped2d_pybullet.urdf", n=9, link="l_foot"))
+    system = robot.make_system()
+    try:
+        model = robot.extra["model"]
+        ours = [(model.joint(j).lower, model.joint(j).upper) for j in robot.extra["joints"]]
+        theirs = list(zip(system.q_low, system.q_high, strict=True))
+        for (lo, hi), (plo, phi), j in zip(ours, theirs, robot.extra["joints"], strict=True):
+            if plo <= phi:  # PyBullet's lower > upper means no limit (ours: -inf, inf)
+                assert (lo, hi) == pytest.approx((plo, phi)), j
+            else:
+                assert (lo, hi) == (-np.inf, np.inf), j
+        assert ("torso_to_rightleg", -1.57) in [(j, model.joint(j).lower) for j in robot.extra["joints"]]
+        q = np.linspace(-0.3, 0.3, 9)
+        system.reset(np.concatenate([q, np.zeros(9)]))
+        want = system.link_pose_sim("l_foot")[0]
+        got = robot.extra["kinematics"].link_pose(torch.as_tensor(q), "l_foot")[0].numpy()
+        assert np.abs(want - got).max() < 1e-6
+    finally:
+        system.close()
+
+
+@pytest.mark.parametrize("rel", ["kiva_shelf/model.sdf", "kuka_iiwa/kuka_with_gripper2.sdf"])
+def test_an_sdf_file_is_named_as_not_a_urdf(tmp_path, rel):
+    with pytest.raises(DescriptorError) as info:
+        load_robot(_descriptor(tmp_path, f"pybullet_data:{rel}"))
+    msg = str(info.value)
+    assert "urdf:" in msg and rel.split("/")[-1] in msg and "<sdf>" in msg and "\n" not in msg
