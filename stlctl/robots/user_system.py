@@ -83,8 +83,8 @@ class UserSystem(System):
             raise UserSystemError(f"system {self.label}: {what} failed: {describe(exc)}") from exc
 
     def _state(self, value: Any, what: str) -> np.ndarray:
-        try:
-            x = np.asarray(value, dtype=np.float64)
+        try:  # a copy: a class that updates its state in place and returns it would make every state the last one
+            x = np.array(value, dtype=np.float64)
         except (TypeError, ValueError) as exc:
             raise UserSystemError(f"system {self.label}: {what} returned {type(value).__name__}, not an array of "
                                   f"{self.n} numbers ({exc})") from None

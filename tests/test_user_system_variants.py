@@ -1,0 +1,94 @@
+"""Users' own systems written the ways users write them (qa_robots): each variant is a real module
+and descriptor in ``tmp_path``, loaded through ``load_robot`` as ``stlctl check`` and ``train`` do."""
+
+from __future__ import annotations
+
+import itertools
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from stlctl.loop.episode import run_episode
+from stlctl.robots import system as system_mod
+from stlctl.robots.descriptor import load_robot
+
+_COUNTER = itertools.count()
+DESCRIPTOR = """
+system: "{system}"
+dt: 0.1
+state: [p, v]
+controls:
+  a: {{low: -1.0, high: 1.0}}
+init: {{low: [0.0, 0.0], high: [0.0, 0.0]}}
+signals:
+  p: {{state: [p]}}
+"""
+IN_PLACE = """
+import numpy as np
+
+class DoubleIntegrator:
+    def __init__(self, robot):
+        self.dt = robot.dt
+        self.x = np.zeros(2)
+    def reset(self, x0):
+        self.x[:] = x0
+        return self.x
+    def step(self, u):
+        self.x[0] += self.dt * self.x[1]
+        self.x[1] += self.dt * u[0]
+        return self.x
+"""
+
+
+@pytest.fixture(autouse=True)
+def _clean_registry():
+    saved, mods = system_mod.systems(), set(sys.modules)
+    yield
+    system_mod._SYSTEMS.clear()
+    system_mod._SYSTEMS.update(saved)
+    for name in set(sys.modules) - mods:
+        if name.startswith("uservar_"):
+            del sys.modules[name]
+
+
+def write(tmp_path: Path, source: str, cls: str) -> Path:
+    mod = f"uservar_{next(_COUNTER)}"
+    (tmp_path / f"{mod}.py").write_text(textwrap.dedent(source))
+    path = tmp_path / f"{mod}.yaml"
+    path.write_text(DESCRIPTOR.format(system=f"{mod}:{cls}"))
+    return path
+
+
+class _Push:
+    last_info: dict = {}
+
+    def reset(self) -> None: ...
+
+    def act(self, x: np.ndarray) -> np.ndarray:
+        return np.array([1.0])
+
+
+def test_a_state_updated_in_place_and_returned_is_copied(tmp_path):
+    """``self.x[...] += ...; return self.x``: every recorded state was the same array, the last one
+    (a run of constant states in the data, the gym trace and its robustness)."""
+    robot = load_robot(write(tmp_path, IN_PLACE, "DoubleIntegrator"))
+    system = robot.make_system()
+    ep = run_episode(system, np.zeros(2), 3, _Push())
+    assert np.allclose(ep.states[:, 1], [0.0, 0.1, 0.2, 0.3]), ep.states
+    assert np.allclose(ep.states[:, 0], [0.0, 0.0, 0.01, 0.03]), ep.states
+
+
+def test_the_gym_trace_of_an_in_place_system(tmp_path):
+    pytest.importorskip("gymnasium")
+    import stlctl.gym
+
+    robot = write(tmp_path, IN_PLACE, "DoubleIntegrator")
+    env = stlctl.gym.make("task = F[0, 3] (p <= 0.005)", robot)  # holds at the start only
+    obs0, _ = env.reset(options={"x0": [0.0, 0.0]})
+    for _ in range(3):
+        _, reward, done, _, info = env.step([1.0])
+    assert obs0.tolist() == [0.0, 0.0]
+    assert done and info["satisfied"] and reward == pytest.approx(0.005)
