@@ -29,52 +29,9 @@ from numbers import Integral, Real
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from stlctl.errors import UserError
+from stlctl.api.signal_input import ArgumentTypeError, SignalShapeError, _as_tensor, _width, as_batch
 
 __all__ = ["Spec", "load_spec", "SignalShapeError", "ArgumentTypeError"]
-
-
-class SignalShapeError(UserError, ValueError):
-    """Signals given to :meth:`Spec.robustness` do not fit the spec (names, shapes, kinds)."""
-
-
-class ArgumentTypeError(UserError, TypeError):
-    """An API function was given an argument of the wrong type (``load_spec(3)``)."""
-
-
-def _width(value: Any) -> int | None:
-    """The last dimension of an array-like, or None (a scalar, or something that is not an array)."""
-    try:
-        shape = np.shape(value) if not hasattr(value, "shape") else tuple(value.shape)
-    except ValueError:  # a ragged list: _as_tensor says so
-        return None
-    return int(shape[-1]) if len(shape) >= 2 else None
-
-
-def _as_tensor(name: str, value: Any) -> Any:
-    """A signal given as numpy, a list or a torch tensor -> a float torch tensor of finite numbers."""
-    import torch
-
-    if isinstance(value, torch.Tensor):
-        x = value
-    else:
-        try:  # strings, ragged lists and objects are not numbers: say so, not numpy's own words
-            arr = np.asarray(value)
-            if value is None or arr.dtype.kind not in "biufO":
-                raise TypeError(f"dtype {arr.dtype}")
-            x = torch.as_tensor(arr.astype(np.float64))
-        except (TypeError, ValueError) as exc:
-            raise SignalShapeError(f"signal {name!r}: expected an array of real numbers, got "
-                                   f"{type(value).__name__} ({exc})") from None
-    if x.is_complex():
-        raise SignalShapeError(f"signal {name!r}: expected real numbers, got {x.dtype}")
-    if not x.is_floating_point():
-        x = x.double()
-    if not bool(torch.isfinite(x.detach()).all()):  # NaN in, NaN out would pass for a verdict
-        raise SignalShapeError(f"signal {name!r} holds NaN or infinite values")
-    return x
 
 
 def _looks_like_text(s: str) -> bool:
@@ -165,21 +122,25 @@ class Spec:
         """``{name: tensor (B, T, d)}`` and ``(is_torch, unbatched)``."""
         import torch
 
-        dims = self.signals
-        if not dims and isinstance(signals, Mapping) and signals:  # reads no signal (task = true): one
-            name, v = next(iter(signals.items()))                   # given signal carries B and T
-            shape = np.shape(v)
-            dims = {name: shape[-1] if len(shape) >= 2 else 1}
+        dims, hint = self.signals, ""
+        if not dims and (isinstance(signals, Mapping) or self.robot is None):  # reads no signal (task = true):
+            if isinstance(signals, Mapping) and not signals:                     # any one given carries B and T
+                raise SignalShapeError("the spec reads no signal, but one is needed for the batch size and the "
+                                       "length: give any one (a dict name -> array, or an array)")
+            name, v = next(iter(signals.items())) if isinstance(signals, Mapping) else ("signals", signals)
+            signals, dims = {name: v}, {name: _width(v) or 1}
         if not isinstance(signals, Mapping):
             if self.robot is not None and _width(signals) == self.robot.n_state != (
                     next(iter(dims.values())) if len(dims) == 1 else None):  # states, not the one signal
                 return self._from_states(signals)
             if len(dims) == 1:
                 signals = {next(iter(dims)): signals}
+                if self.robot is not None:
+                    hint = f"; or give the robot's states, (T, {self.robot.n_state})"
             elif self.robot is not None:
                 return self._from_states(signals)
             else:
-                raise SignalShapeError(f"the spec reads {len(dims)} signals ({', '.join(dims) or 'none'}): "
+                raise SignalShapeError(f"the spec reads {len(dims)} signals ({', '.join(dims)}): "
                                        "pass a dict name -> array")
         missing = [n for n in dims if n not in signals]
         if missing:
@@ -190,23 +151,8 @@ class Spec:
         is_torch = kinds.pop() if kinds else False
         out, unbatched = {}, set()
         for n, d in dims.items():
-            x = _as_tensor(n, signals[n])
-            shape = tuple(x.shape)
-            if x.ndim == 1 and d == 1:
-                x = x[None, :, None]
-                unbatched.add(True)
-            elif x.ndim == 2:
-                x = x[None]
-                unbatched.add(True)
-            elif x.ndim == 3:
-                unbatched.add(False)
-            else:
-                raise SignalShapeError(f"signal {n!r}: expected shape (T,), (T, d) or (B, T, d), "
-                                       f"got {tuple(x.shape)}")
-            if x.shape[-1] != d:
-                raise SignalShapeError(f"signal {n!r} has {d} component(s) in the spec, the array has "
-                                       f"{x.shape[-1]} (shape {shape})")
-            out[n] = x
+            out[n], one = as_batch(n, signals[n], d, hint)
+            unbatched.add(one)
         if len(unbatched) > 1:
             raise SignalShapeError("some signals are batched (B, T, d) and some are not: give one form")
         self._check_length(out)
@@ -274,6 +220,10 @@ def load_spec(path_or_text: str | Path, robot: Any = None, dt: float | None = No
         raise ArgumentTypeError(f"load_spec: signals must map names to dimensions >= 1 ({{'p': 2}}), got {signals!r}")
     signals = None if signals is None else {k: int(v) for k, v in signals.items()}
     rob = _robot(robot)
+    if rob is None and signals is not None:  # declared dimensions; other free names stay scalar signals
+        from stlctl.spec.terms import OpenSignals
+
+        signals = OpenSignals(signals)
     if rob is not None:
         signals = rob.signal_dims() if signals is None else signals
         dt = rob.dt if dt is None else dt

@@ -19,6 +19,12 @@ from stlctl.spec.ast import BoolConst, Expr, Num, Pos, Signal
 from stlctl.spec.errors import SpecError, TypeMismatchError, UnknownNameError
 
 COMPONENTS = {"x": 0, "y": 1, "z": 2}
+
+
+class OpenSignals(dict):
+    """Declared signal dimensions (``load_spec(text, signals={"p": 2})`` without a robot) beside
+    which any other free name is still a scalar signal, as with no declaration at all."""
+
 NON_FINITE_NAMES = ("nan", "inf", "infinity")
 
 
@@ -123,7 +129,7 @@ class TermRules(Transformer_NonRecursive):
         if name.lower() in NON_FINITE_NAMES:
             raise SpecError(f"{name!r} is not a value a spec may use: every number must be finite", pos,
                             "write a finite bound, or leave the comparison out")
-        if self.signals is None:
+        if self.signals is None or isinstance(self.signals, OpenSignals):
             self.out.free_signals.add(name)
             return Signal(name, 1, pos=pos)
         known = sorted(set(self.signals) | set(self.env))

@@ -1,0 +1,45 @@
+"""The spec API on inputs users plausibly pass (second QA pass): partial ``signals=`` declarations,
+specs that read no signal, and shape errors that say what the signal needs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+import stlctl
+
+
+def test_signals_declares_vector_dims_and_other_free_names_stay_scalars() -> None:
+    # docs/api.md: "Without a robot, free names are scalar signals; give vector signals' dimensions
+    # with signals=". Declaring p alone made x an "unknown name" with a hint about "the robot's signals".
+    spec = stlctl.load_spec("task = F[0, 1] (p.y >= 1) and G[0, 1] (x <= 3)", signals={"p": 2})
+    assert spec.signals == {"p": 2, "x": 1}
+    assert spec.robustness({"p": np.ones((2, 2)), "x": np.zeros(2)}) == pytest.approx(0.0)
+    with pytest.raises(stlctl.UserError, match="out of range for a 2-vector"):
+        stlctl.load_spec("task = F[0, 1] (p.z >= 1)", signals={"p": 2})  # the declaration still holds
+
+
+def test_a_spec_that_reads_no_signal_takes_any_one_for_batch_and_length() -> None:
+    spec = stlctl.load_spec("task = true")
+    assert spec.robustness(np.zeros(3)) == spec.robustness({"y": np.zeros(3)}) > 0   # an array was refused
+    assert spec.satisfied(torch.zeros(2, 3, 1)).tolist() == [True, True]
+    for fn in (spec.robustness, spec.trace, spec.satisfied):
+        with pytest.raises(stlctl.SignalShapeError, match="reads no signal"):  # was ValueError (exit 70 class)
+            fn({})
+
+
+def test_shape_errors_name_the_signal_and_the_shapes_it_takes() -> None:
+    reach = stlctl.load_spec("point_mass_reach", robot="point_mass")
+    p = np.zeros((21, 2))
+    # a 1-D array for the 2-vector p said "expected shape (T,), (T, d) or (B, T, d), got (21,)"
+    with pytest.raises(stlctl.SignalShapeError, match=r"'p' has 2 component\(s\): expected shape \(T, 2\) or "
+                       r"\(B, T, 2\), got \(21,\); or give the robot's states, \(T, 4\)"):
+        reach.robustness(p[:, 0])
+    with pytest.raises(stlctl.SignalShapeError, match=r"the array has 3 \(shape \(21, 3\)\); expected \(T, 2\)"):
+        reach.robustness(np.zeros((21, 3)))
+    scalar = stlctl.load_spec("task = F[0, 3] (x >= 1)")
+    with pytest.raises(stlctl.SignalShapeError, match=r"expected shape \(T,\), \(T, 1\) or \(B, T, 1\), got "
+                       r"\(1, 1, 4, 1\)"):
+        scalar.robustness(np.zeros((1, 1, 4, 1)))
+    assert scalar.robustness(np.array([[0.0], [0.5], [1.5], [0.2]], dtype=np.float32)) == pytest.approx(0.5)
