@@ -192,3 +192,16 @@ def test_system_hooks_add_keys_and_maps(tmp_path):
     assert "gain: unknown key" in _error(tmp_path, {**GOOD, "gain": 1.5})  # not a key of point_mass
     msg = _error(tmp_path, {**data, "signals": {"s": {"map": "scaled", "axis": 1}}})
     assert "signals.s: bad arguments for map 'scaled'" in msg
+
+
+@pytest.mark.parametrize("pairs", [[[0, 0]], [[0, 1], [1, 2]], [[0, 1], [2, 0]], [[True, False]]])
+def test_sincos_pairs_of_two_different_states_each_once(tmp_path, pairs):
+    """A pair [i, i] or a state in two pairs was accepted, and the model's projection onto the unit
+    circle then overwrote one with the other (qa_robots); booleans are not state indices."""
+    msg = _error(tmp_path, _edit(GOOD, "structure", {"sincos": pairs}))
+    assert "structure.sincos[" in msg
+
+
+def test_disjoint_sincos_pairs_load(tmp_path):
+    robot = load_robot(_write(tmp_path, _edit(GOOD, "structure", {"sincos": [[0, 1], [3, 2]]}), "pm.yaml"))
+    assert robot.sincos_pairs == ((0, 1), (3, 2))

@@ -247,11 +247,17 @@ class _Validator:
         pairs = st.get("sincos", []) if isinstance(st, dict) else None
         if not isinstance(pairs, list):
             raise self.err("structure.sincos", "expected a list of [sin_index, cos_index] pairs")
-        out = []
+        out: list[tuple[int, int]] = []
         for i, pair in enumerate(pairs):
             if (not isinstance(pair, list) or len(pair) != 2
-                    or not all(isinstance(j, int) and 0 <= j < n for j in pair)):
+                    or not all(isinstance(j, int) and not isinstance(j, bool) and 0 <= j < n for j in pair)):
                 raise self.err(f"structure.sincos[{i}]", f"expected [i, j] with state indices in 0..{n - 1}")
+            # the model projects each pair onto the unit circle: a state in two places would be overwritten
+            used = {j for p in out for j in p}
+            taken = sorted({pair[0], pair[1]} & used) or ([pair[0]] if pair[0] == pair[1] else [])
+            if taken:
+                raise self.err(f"structure.sincos[{i}]", f"state {taken[0]} appears twice (each pair is two "
+                               "different states, each state in at most one pair)")
             out.append((pair[0], pair[1]))
         return tuple(out)
 
