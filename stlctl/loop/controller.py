@@ -123,7 +123,12 @@ def cycle_filter(ctx: RunContext, model: DynamicsModel, k: int) -> CBFFilter:
 def calibrated_lambdas(ctx: RunContext, k: int) -> np.ndarray | None:
     """Per-row lambda of cycle ``k``'s filter, or None (calibration off, or cycle 1)."""
     p = ctx.run.cycle(k).calibration
-    if not ctx.cfg.cbf.calibrate or not p.exists():
+    if not ctx.cfg.cbf.calibrate:
+        return None
+    if not p.exists():
+        if _calibration_written(ctx, k):  # else the filter would silently not be the one the run evaluated
+            raise RunDirError(f"{p} is missing; restore it from a copy (it holds the margins of cycle {k}'s "
+                              "safety filter)")
         return None
     doc = read_json(p, "restore it from a copy (it holds the margins of the cycle's safety filter)")
     lam = doc.get("lam_rows") if isinstance(doc, dict) else "?"  # runs before format 2 stored a state scale
@@ -133,3 +138,13 @@ def calibrated_lambdas(ctx: RunContext, k: int) -> np.ndarray | None:
         return np.asarray(lam, dtype=np.float64).reshape(len(ctx.spec.barriers))
     except (TypeError, ValueError):
         raise RunDirError(f"{p}: lam_rows is not one number per safety row ({len(ctx.spec.barriers)})") from None
+
+
+def _calibration_written(ctx: RunContext, k: int) -> bool:
+    """Whether cycle ``k``'s model step wrote ``calibration.json`` (see :func:`stlctl.loop.calibrate.calibrate`):
+    from cycle 2 on, once the step is done, when the spec has safety rows and cycle ``k - 1`` collected runs."""
+    if k < 2 or not ctx.spec.barriers or f"model:{k}" not in ctx.run.state()["done"]:
+        return False
+    from stlctl.loop.rundata import RunData
+
+    return any(len(r.controls) for r in RunData.read(ctx.run).of("collect", k - 1))
