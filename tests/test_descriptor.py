@@ -6,6 +6,7 @@ import copy
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 import yaml
 
@@ -205,3 +206,22 @@ def test_sincos_pairs_of_two_different_states_each_once(tmp_path, pairs):
 def test_disjoint_sincos_pairs_load(tmp_path):
     robot = load_robot(_write(tmp_path, _edit(GOOD, "structure", {"sincos": [[0, 1], [3, 2]]}), "pm.yaml"))
     assert robot.sincos_pairs == ((0, 1), (3, 2))
+
+
+@pytest.mark.parametrize("damping", [1e-300, 1e-12, 1e-9, 1e-6, 1e-4, 1e-3, 0.5, 4.0, 1e3, 1e300])
+def test_point_mass_with_any_damping_integrates_exactly(tmp_path, damping):
+    """A small ``params.damping`` lost the position's response to cancellation: 1e-9 moved the mass
+    -20.7 m in 0.25 s from rest under a = 1 (qa_robots). Against the closed form, in high precision."""
+    from decimal import Decimal, getcontext
+
+    robot = load_robot(_write(tmp_path, _edit(GOOD, "params", {"damping": damping}), "pm.yaml"))
+    system = robot.make_system()
+    system.reset(np.array([0.0, 0.0, 1.0, 0.0]))
+    x = system.step(np.array([1.0, 0.0]))
+    getcontext().prec = 700  # the closed form cancels as badly as the old code: enough digits for c = 1e-300
+    c, t = Decimal(damping), Decimal("0.25")
+    e = (-c * t).exp()
+    v = e + (1 - e) / c                               # from v0 = 1 under a = 1
+    p = (1 - e) / c + (t - (1 - e) / c) / c           # the same, integrated
+    assert x[2] == pytest.approx(float(v), rel=1e-12, abs=1e-300)
+    assert x[0] == pytest.approx(float(p), rel=1e-12, abs=1e-300)

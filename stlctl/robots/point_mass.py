@@ -23,10 +23,16 @@ from stlctl.robots.system import System, register_system
 
 def transition_matrices(dt: float, damping: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Exact ZOH discretisation ``(A, B)`` of ``dp = v, dv = a - c v`` over ``dt``."""
-    if damping > 0.0:
-        e = math.exp(-damping * dt)
-        pv, vv = (1 - e) / damping, e                      # p gains pv * v0, v decays to e * v0
-        pa, va = (dt - pv) / damping, (1 - e) / damping    # response to a constant a
+    # In terms of s = c dt: pv = va = dt (1 - e^-s) / s, pa = dt^2 (s - 1 + e^-s) / s^2. Written as
+    # (1 - e) / c and (dt - pv) / c they cancel catastrophically for small s (c = 1e-9 gave pa = -20.7
+    # instead of dt^2 / 2 = 0.031): expm1, and the series of the second below s = 1e-3 (error < s^5 / 5040).
+    s = damping * dt
+    if s > 0.0:
+        one_minus_e = -math.expm1(-s)
+        pv = va = dt * one_minus_e / s                     # p gains pv * v0; response of v to a constant a
+        vv = math.exp(-s)                                  # v decays to vv * v0
+        k = (1.0 - one_minus_e / s) / s if s >= 1e-3 else 0.5 - s / 6 + s**2 / 24 - s**3 / 120 + s**4 / 720
+        pa = dt * dt * k                                   # response of p to a constant a
     else:
         pv, vv, pa, va = dt, 1.0, dt * dt / 2, dt
     eye = np.eye(2)
