@@ -38,7 +38,7 @@ def monitor_traces(spec_path: Path, paths: list[Path], robot: RobotSpec | None =
     cache: dict[tuple, tuple[Spec, torch.nn.Module, torch.nn.Module]] = {}
     results = []
     for tr in traces:
-        step = dt if dt is not None else (robot.dt if robot is not None else tr.time_step())
+        step = dt if dt is not None else (robot.dt if robot is not None else tr.time_step(strict=False))
         dims = None if robot is not None else signal_dims_of(tr)
         key = (tuple(sorted(dims.items())) if dims else None, step)
         if key not in cache:

@@ -7,7 +7,8 @@ A CSV has a header row and one row per time step. Column names are either
   vector signal ``p``.
 
 A column named ``t`` or ``time`` is not a signal; when no dt is known it gives one (the median
-step, which must be uniform).
+step, which must be uniform where the spec has seconds to convert: log time stamps with jitter
+are fine for a spec in steps).
 
 Every problem with a CSV is a :class:`TraceError` naming the file (and line or column): the file
 is read as bytes and decoded as UTF-8 (a byte-order mark, as Excel writes it, is dropped), a
@@ -57,13 +58,18 @@ class Trace:
     def column(self, name: str) -> np.ndarray:
         return self.data[:, self.columns.index(name)]
 
-    def time_step(self) -> float | None:
+    def time_step(self, strict: bool = True) -> float | None:
+        """dt from the time column; an uneven column raises, or with ``strict=False`` gives None: a
+        spec in steps needs no dt, and :func:`spec_for_trace` raises this only when the spec does."""
         for name in TIME_COLUMNS:
             if name in self.columns and self.length >= 2:
                 d = np.diff(self.column(name))
                 step = float(np.median(d))
                 if step <= 0 or np.abs(d - step).max() > 1e-6 * max(1.0, step):
-                    raise TraceError(f"{self.path}: column {name!r} is not evenly spaced; cannot infer dt")
+                    if not strict:
+                        return None
+                    raise TraceError(f"{self.path}: column {name!r} is not evenly spaced (steps from {d.min():g} to "
+                                     f"{d.max():g}), so it gives no dt for the spec's seconds; pass --dt SECONDS")
                 return step
         return None
 
@@ -191,14 +197,23 @@ def trace_signals(trace: Trace, robot: RobotSpec | None, needed: set[str],
 
 
 def spec_for_trace(spec_path: Path, trace: Trace, dt: float | None) -> Spec:
-    """The spec read against a CSV's own signals (no robot): the header declares names and sizes."""
+    """The spec read against a CSV's own signals (no robot): the header declares names and sizes.
+
+    ``dt``: from --dt or ``trace.time_step(strict=False)``; None where the time column is uneven,
+    which is an error only for a spec that has seconds to convert."""
     from stlctl.spec import parse_spec, read_spec_text
+    from stlctl.spec.errors import NeedsDtError
 
     text = read_spec_text(spec_path)
     dims = signal_dims_of(trace)
     missing_component(trace, text, dims, spec_path)
-    return parse_spec(text, str(spec_path), dims, dt, for_filter=False,
-                      signal_origin=f"the signals of {trace.path} (its columns)")
+    try:
+        return parse_spec(text, str(spec_path), dims, dt, for_filter=False,
+                          signal_origin=f"the signals of {trace.path} (its columns)")
+    except NeedsDtError:
+        if dt is None:
+            trace.time_step()  # an uneven time column is why there is no dt: say that instead
+        raise
 
 
 def missing_component(trace: Trace, spec_text: str, dims: dict[str, int], spec_path: Path) -> None:

@@ -4,7 +4,7 @@ The torch engine (:mod:`stlctl.spec.robustness`) is the reference and what train
 a second evaluator for the one case that must start fast: the classical (min/max) robustness of
 one recorded trace. Same conventions: every node's valid-mode trace ``rho(phi, t)`` for
 ``t = 0 .. T - hrz(phi)`` (never padded), n-ary nodes crop to the shortest child, ``true`` /
-``false`` are ``+-1e6``, ``sqrt`` and ``norm`` of a negative square are 0, non-strict Until unless
+``false`` are ``+-1e6``, ``sqrt(x)`` and ``x ^ 0.5`` are 0 where ``x < 0``, non-strict Until unless
 ``strict_until``. ``tests/test_api.py`` checks it against the engine on the example specs and
 random formulas.
 
@@ -63,6 +63,8 @@ class _Eval:
             return a[:, [e.index]], False
         if isinstance(e, ast.BinOp):
             (a, va), (b, vb) = self.ex(e.lhs), self.ex(e.rhs)
+            if e.op == "^" and isinstance(e.rhs, ast.Num) and e.rhs.value == 0.5:  # the engine's x^0.5 is
+                return np.sqrt(np.maximum(a, 0.0)), va                             # sqrt(x), 0 below 0
             op = {"+": np.add, "-": np.subtract, "*": np.multiply, "/": np.divide, "^": np.power}[e.op]
             return op(a, b), va or vb
         if isinstance(e, ast.Vec):

@@ -48,7 +48,7 @@ def fast_monitor(spec_path: Path, paths: list[Path], dt: float | None = None,
     cache: dict[tuple, Any] = {}
     out = []
     for tr in [read_trace(p) for p in paths]:
-        step = dt if dt is not None else tr.time_step()
+        step = dt if dt is not None else tr.time_step(strict=False)
         dims = signal_dims_of(tr)
         key = (tuple(sorted(dims.items())), step)
         if key not in cache:

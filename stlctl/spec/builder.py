@@ -37,7 +37,7 @@ from stlctl.spec.ast import (
     too_deep,
     tree_stats,
 )
-from stlctl.spec.errors import IntervalError, RedefinitionError, SpecError, TypeMismatchError, UnitError
+from stlctl.spec.errors import IntervalError, NeedsDtError, RedefinitionError, SpecError, TypeMismatchError
 from stlctl.spec.terms import TermRules, mpos, tpos
 
 STEP_TOL = 1e-6  # relative tolerance when turning seconds into whole steps
@@ -200,7 +200,7 @@ class Builder(TermRules):
         vpos = getattr(v, "pos", pos) or pos
         if isinstance(v, V.Quantity):
             if self.dt is None:
-                raise UnitError("an interval in seconds needs the control period dt", vpos,
+                raise NeedsDtError("an interval in seconds needs the control period dt", vpos,
                                 "pass --robot NAME (its dt) or --dt SECONDS, or write the bound in steps")
             steps = v.seconds / self.dt
             if not math.isfinite(steps):  # before round(), which cannot take inf

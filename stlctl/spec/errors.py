@@ -92,6 +92,10 @@ class UnitError(SpecError):
     kind = "bad unit"
 
 
+class NeedsDtError(UnitError):
+    """An interval in seconds where no dt is known (a CSV's uneven time column may be the reason)."""
+
+
 class ShapeError(SpecError):
     kind = "shape mismatch"
 

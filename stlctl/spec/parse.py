@@ -24,6 +24,7 @@ from stlctl.spec.terms import mpos, tpos
 __all__ = ["MAX_SPEC_CHARS", "ParsedSpec", "fmt_dt", "parse_text"]
 
 MAX_SPEC_CHARS = 256 * 1024
+KEYWORDS = ("_AND", "_OR", "IMPLIES", "NOT", "IN", "UNTIL", "EVENTUALLY", "ALWAYS", "TRUE", "FALSE")
 
 TOKEN_NAMES = {
     "RBRACK": "']'", "LBRACK": "'['", "RPAR": "')'", "LPAR": "'('", "COMMA": "','", "COLON": "':'",
@@ -101,6 +102,8 @@ def _syntax_error(exc: UnexpectedInput, text: str) -> SpecError:
         pos = Pos(pos.line, pos.col, pos.line, pos.col + max(1, len(str(tok))))
     if tok.type == "EQUAL" and "CMP" in expected:
         return SpecSyntaxError("'=' is not a comparison", pos, "use >=, <=, > or <")
+    if tok.type in KEYWORDS and "NAME" in expected:  # e.g. a CSV column or a const named 'U' or 'in'
+        hint += f"; {str(tok)!r} is a keyword, never a name"
     return SpecSyntaxError(f"unexpected {str(tok)!r}", pos, hint)
 
 

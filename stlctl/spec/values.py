@@ -93,7 +93,31 @@ def _fold(values: list[float] | tuple[float, ...], shape: int, pos: Pos) -> Expr
     return VecConst(tuple(_real(x, pos) for x in values), pos=pos)
 
 
-def binop(op: str, a: Value, b: Value, pos: Pos) -> Expr:
+def _duration_binop(op: str, a: Value, b: Value, pos: Pos) -> Quantity:
+    """Arithmetic on durations, for interval bounds and consts: ``T + 0.5s``, ``2 * T``, ``T / 2``."""
+    qa, qb = isinstance(a, Quantity), isinstance(b, Quantity)
+    if op in "+-" and qa and qb:
+        return Quantity(_real(a.seconds + b.seconds if op == "+" else a.seconds - b.seconds, pos), pos)
+    other = b if qa else a
+    if op in "+-":
+        raise UnitError(f"cannot {'add' if op == '+' else 'subtract'} a duration and {describe(other)}", pos,
+                        "write both in seconds (T + 1s) or both in steps")
+    if op not in "*/" or (qa and qb) or (op == "/" and qb):
+        raise UnitError(f"'{op}' cannot take {describe(a)} and {describe(b)}", pos,
+                        "a duration can be added to another, or multiplied or divided by a constant number")
+    if not isinstance(other, Num):
+        raise UnitError(f"a duration can be multiplied or divided only by a constant number, not by "
+                        f"{describe(other)}", pos, "interval bounds are fixed: use const values")
+    q = a if qa else b
+    if op == "/" and other.value == 0:
+        raise TypeMismatchError("division of a duration by zero", pos)
+    secs = q.seconds * other.value if op == "*" else q.seconds / other.value  # type: ignore[union-attr]
+    return Quantity(_real(secs, pos), pos)
+
+
+def binop(op: str, a: Value, b: Value, pos: Pos) -> Expr | Quantity:
+    if isinstance(a, Quantity) or isinstance(b, Quantity):
+        return _duration_binop(op, a, b, pos)
     x, y = need_number(a, pos, f"left of '{op}'"), need_number(b, pos, f"right of '{op}'")
     sx, sy = x.shape, y.shape
     if op in "+-" and sx != sy:

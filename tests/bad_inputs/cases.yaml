@@ -122,7 +122,7 @@
 - id: csv-uneven_time
   argv:
   - monitor
-  - traces_ok/g.stl
+  - traces_ok/g_seconds.stl
   - csv/uneven_time.csv
   expect:
   - csv/uneven_time.csv
@@ -132,7 +132,7 @@
 - id: csv-time_backwards
   argv:
   - monitor
-  - traces_ok/g.stl
+  - traces_ok/g_seconds.stl
   - csv/time_backwards.csv
   expect:
   - csv/time_backwards.csv
@@ -228,6 +228,16 @@
   expect:
   - '"robustness": 0.0'
   - '"satisfied": true'
+  exit:
+  - 0
+- id: csv-uneven-time-steps-is-fine
+  argv:
+  - monitor
+  - traces_ok/g.stl
+  - csv/uneven_time.csv
+  - --json
+  expect:
+  - '"robustness": 0.5'
   exit:
   - 0
 - id: robustness-zero-verdict

@@ -21,6 +21,8 @@ cases = {
  "double_op": ("task = x >= >= 1", ":2:", "unexpected", ""),
  "empty_interval_comma": ("task = G[, 3] (x >= 0)", ":2:", "unexpected", ""),
  "keyword_as_name": ("const task = 1\ntask = x >= 0", ":2:7", "reserved word", ""),
+ "operator_as_name": ("const U = 1\ntask = x >= U", ":2:7", "'U' is a keyword, never a name", ""),
+ "doubled_and": ("task = x >= 0 and and x >= 1", ":2:19", "unexpected 'and'", ""),
  "trailing_and": ("task = x >= 0 and", ":2:", "ends in the middle", ""),
  "unbalanced_bracket": ("task = G[0, 3 (x >= 0)", ":2:", "unexpected", ""),
  "only_comment": ("# nothing here", "", "neither 'task' nor 'safety'", ""),
@@ -74,6 +76,8 @@ cases = {
  "interval_fraction": ("task = F[0, 2.5] (x >= 0)", ":2:13", "not a whole number of steps", ""),
  "interval_not_multiple_of_dt": ("task = F[0, 0.35s] (x >= 0)", ":2:13", "not a whole", "--dt 0.1"),
  "interval_seconds_no_dt": ("task = F[0, 2s] (x >= 0)", ":2:13", "needs the control period dt", ""),
+ "duration_plus_steps": ("const T = 1s\ntask = F[0, T + 1] (x >= 0)", ":3:13", "cannot add a duration and a scalar", "--dt 0.1"),
+ "duration_times_signal": ("const T = 1s\ntask = F[0, T * x] (x >= 0)", ":3:13", "only by a constant number", "--dt 0.1"),
  "interval_signal": ("task = F[0, x] (x >= 0)", ":2:13", "constant number of steps", ""),
  "interval_huge": ("task = G[0, 1e12] (x >= 0)", ":2:13", "exceeds the limit", ""),
  "horizon_too_long": ("task = G[0, 31] (p.x >= 0)", ":2:", "needs 31 steps", R),
@@ -153,6 +157,7 @@ def case(id, argv, expect, exit=(1,), **kw):
 (B / "traces_ok" / "long.stl").write_text("task = G[0, 100000] F[0, 100000] (x >= 0.5)\n")
 (B / "traces_ok" / "long_until.stl").write_text("task = (x >= 0) U[0, 100000] (x >= 0.5)\n")
 (B / "traces_ok" / "ok.csv").write_text("t,x\n0,0.5\n0.1,0.7\n0.2,0.9\n")
+(B / "traces_ok" / "g_seconds.stl").write_text("task = G[0, 0.2s] (x >= 0.5)\n")
 csvs = {
   "header_only": ("t,x\n", "only a header row"),
   "empty": ("", "empty file"),
@@ -173,7 +178,8 @@ csvs = {
 }
 for name, (text, needle) in csvs.items():
     (B / "csv" / f"{name}.csv").write_text(text)
-    spec = "traces_ok/p.stl" if name == "missing_py" else "traces_ok/g.stl"
+    spec = {"missing_py": "traces_ok/p.stl", "uneven_time": "traces_ok/g_seconds.stl",
+            "time_backwards": "traces_ok/g_seconds.stl"}.get(name, "traces_ok/g.stl")
     case(f"csv-{name}", ["monitor", spec, f"csv/{name}.csv"], [f"csv/{name}.csv" if name != "missing_x" else "traces_ok/g.stl", needle])
 (B / "csv" / "latin1.csv").write_bytes("t,x,caf\xe9\n0,1,1\n0.1,2,2\n0.2,3,3\n".encode("latin-1"))
 case("csv-latin1", ["monitor", "traces_ok/g.stl", "csv/latin1.csv"], ["csv/latin1.csv", "not UTF-8", "byte offset 7"])
@@ -188,6 +194,8 @@ case("csv-directory", ["monitor", "traces_ok/g.stl", "csv"], ["csv", "directory"
 # the BOM case is *good* input now: the time column is found, the value is right
 (B / "csv" / "bom.csv").write_bytes(b"\xef\xbb\xbft,x\r\n0,0.5\r\n0.1,0.7\r\n0.2,0.9\r\n")
 case("csv-bom-is-fine", ["monitor", "traces_ok/g.stl", "csv/bom.csv", "--json"], ['"robustness": 0.0', '"satisfied": true'], exit=(0,))
+# an uneven time column gives no dt, which a spec in steps does not need
+case("csv-uneven-time-steps-is-fine", ["monitor", "traces_ok/g.stl", "csv/uneven_time.csv", "--json"], ['"robustness": 0.5'], exit=(0,))
 case("robustness-zero-verdict", ["monitor", "traces_ok/g.stl", "traces_ok/ok.csv"], ["yes", "robustness 0"], exit=(0,))
 # spec problems under monitor
 case("monitor-binary-spec", ["monitor", "specs/binary.stl", "traces_ok/ok.csv"], ["specs/binary.stl", "not UTF-8", "byte offset"], subprocess=True)

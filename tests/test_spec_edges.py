@@ -1,0 +1,115 @@
+"""Spec-language edge cases found by a second QA pass: each test failed before its fix.
+
+* a CSV's uneven time column (log time stamps with jitter) refused a spec in steps, which needs no dt;
+* ``x ^ 0.5`` of a negative ``x``: the torch engine gives sqrt's 0, the numpy monitor gave NaN (refused);
+* durations in constant arithmetic (``F[0, 2 * T]`` with ``const T = 0.5s``) were refused as "not an
+  interval bound" inside an interval bound;
+* a keyword where a name or operand goes was lexed as a name, so ``x >= 1 and and y >= 1`` was reported
+  at ``y``, and ``x >= U`` read a signal ``U`` where ``U >= x`` could not.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from typer.testing import CliRunner
+
+from stlctl.api import fastmon
+from stlctl.cli import app
+from stlctl.spec import parse_spec
+from stlctl.spec.errors import SpecError, SpecSyntaxError, UnitError
+from stlctl.spec.robustness import compile_formula
+
+runner = CliRunner()
+
+
+def _monitor(tmp_path: Path, spec: str, csv: str, *args: str) -> tuple[int, str]:
+    (tmp_path / "s.stl").write_text(spec)
+    (tmp_path / "t.csv").write_text(csv)
+    r = runner.invoke(app, ["monitor", str(tmp_path / "s.stl"), str(tmp_path / "t.csv"), "--json", *args])
+    assert r.exception is None or isinstance(r.exception, SystemExit), r.exception
+    return r.exit_code, r.output
+
+
+JITTER = "time,x\n0.0,1\n0.11,2\n0.19,3\n0.3,4\n"  # 10 Hz log stamps: steps of 0.08 .. 0.11 s
+
+
+@pytest.mark.parametrize("semantics", ["classical", "sound"])  # the numpy monitor and the torch engine
+def test_an_uneven_time_column_is_fine_for_a_spec_in_steps(tmp_path: Path, semantics: str) -> None:
+    code, out = _monitor(tmp_path, "task = F[0, 2] (x >= 3)\n", JITTER, "--semantics", semantics)
+    assert code == 0, out  # was: column 'time' is not evenly spaced; cannot infer dt
+    assert json.loads(out)[0]["robustness"] == pytest.approx(0.0, abs=1e-6)
+
+
+@pytest.mark.parametrize("semantics", ["classical", "lse"])
+def test_an_uneven_time_column_is_named_when_the_spec_has_seconds(tmp_path: Path, semantics: str) -> None:
+    code, out = _monitor(tmp_path, "task = F[0, 0.2s] (x >= 3)\n", JITTER, "--semantics", semantics)
+    assert code == 1 and "t.csv: column 'time' is not evenly spaced" in out and "--dt" in out, out
+    code, out = _monitor(tmp_path, "task = F[0, 0.2s] (x >= 3)\n", JITTER, "--semantics", semantics, "--dt", "0.1")
+    assert code == 0 and json.loads(out)[0]["robustness"] == pytest.approx(0.0, abs=1e-4)  # lse: its small bias
+
+
+@pytest.mark.parametrize("text", ["task = G[0, 1] (x ^ 0.5 >= 0.5)", "task = G[0, 1] (x ^ (1 / 2) >= 0.5)"])
+def test_square_root_as_a_power_agrees_in_both_engines(text: str) -> None:
+    f = parse_spec(text, "t.stl").formula
+    x = np.array([-1.0, 4.0])  # x ^ 0.5 is sqrt(x): 0 below 0, as sqrt() in both engines
+    torch_value = compile_formula(f)({"x": torch.as_tensor(x)[None, :, None]}).item()
+    assert torch_value == pytest.approx(-0.5)
+    assert fastmon.robustness(f, {"x": x}) == pytest.approx(torch_value)  # was NaN: "undefined" in monitor
+
+
+@pytest.mark.parametrize("text,steps", [
+    ("const T = 0.5s\ntask = F[T, 3 * T] (x >= 0)", (1, 3)),
+    ("const T = 0.5s\nconst T2 = T * 4\ntask = F[0, T2 - T] (x >= 0)", (0, 3)),
+    ("const T = 1s\ntask = G[T / 2, T + 500ms] (x >= 0)", (1, 3)),
+    ("const n = 3\ntask = F[0, n * 0.5s] (x >= 0)", (0, 3)),
+    ("const T = 1.5s\ntask = F[-T + 2s, T] (x >= 0)", (1, 3)),
+])
+def test_durations_take_constant_arithmetic_in_interval_bounds(text: str, steps: tuple[int, int]) -> None:
+    f = parse_spec(text, "t.stl", dt=0.5).formula
+    assert (f.a, f.b) == steps  # was: "a duration (s, ms) can only be an interval bound"
+
+
+@pytest.mark.parametrize("text,where,what", [
+    ("const T = 1s\ntask = F[0, T + 1] (x >= 0)", (2, 13), "cannot add a duration and a scalar"),
+    ("const T = 1s\ntask = F[0, T * x] (x >= 0)", (2, 13), "only by a constant number"),
+    ("const T = 1s\ntask = F[0, T * T] (x >= 0)", (2, 13), "'*' cannot take a duration and a duration"),
+    ("const T = 1s\ntask = F[0, 2 / T] (x >= 0)", (2, 13), "'/' cannot take a scalar and a duration"),
+    ("const T = 1s\ntask = F[0, T / 0] (x >= 0)", (2, 13), "by zero"),
+    ("const T = 1s\ntask = x >= T * 2", (2, 8), "can only be an interval bound"),
+])
+def test_duration_arithmetic_errors_are_located(text: str, where: tuple[int, int], what: str) -> None:
+    with pytest.raises(SpecError, match=what) as info:
+        parse_spec(text, "t.stl", dt=0.5)
+    assert (info.value.pos.line, info.value.pos.col) == where
+
+
+@pytest.mark.parametrize("text,col,what", [
+    ("task = x >= 1 and and y >= 1", 19, "unexpected 'and'"),  # was: unexpected 'y' at 23
+    ("task = x >= 1 and or y >= 1", 19, "unexpected 'or'"),
+    ("task = x >= 1 and and (y >= 1)", 19, "unexpected 'and'"),  # was: 'and(...)' read as a call
+    ("task = x >= 1 or in y", 18, "unexpected 'in'"),
+    ("task = and >= 1", 8, "unexpected 'and'"),  # was: a signal named 'and'
+    ("task = x >= U", 13, "unexpected 'U'"),  # was: a signal U (while 'U >= x' was an error)
+    ("const true = 1\ntask = x >= 0", 7, "unexpected 'true'"),  # was: a constant no formula could read
+])
+def test_a_keyword_is_never_a_name(text: str, col: int, what: str) -> None:
+    with pytest.raises(SpecSyntaxError, match=what) as info:
+        parse_spec(text, "t.stl")
+    assert (info.value.pos.line, info.value.pos.col) == (1, col)
+    if "U" in text or "true" in text:
+        assert "is a keyword, never a name" in info.value.hint
+
+
+def test_names_that_start_with_a_keyword_are_still_names() -> None:
+    spec = parse_spec("task = Fx >= 0 and G_1 >= 0 and in_ >= 0 and Und >= 0 and andy >= 0 and notx >= 0", "t.stl")
+    assert spec.signals == {"Fx", "G_1", "in_", "Und", "andy", "notx"}
+
+
+def test_a_duration_is_still_no_value() -> None:
+    with pytest.raises(UnitError, match="can only be an interval bound"):
+        parse_spec("task = x >= 2s", "t.stl", dt=0.5)
