@@ -92,3 +92,18 @@ def test_the_gym_trace_of_an_in_place_system(tmp_path):
         _, reward, done, _, info = env.step([1.0])
     assert obs0.tolist() == [0.0, 0.0]
     assert done and info["satisfied"] and reward == pytest.approx(0.005)
+
+
+@pytest.mark.parametrize("form", ["{mod}.py", "./{mod}.py", "sub/{mod}.py"])
+def test_a_file_path_as_system_says_which_module_name_to_write(tmp_path, form):
+    """``system: "two_link.py:TwoLinkArm"`` (a file, as one would write it) said "no module 'two_link.py'"."""
+    from stlctl.robots.descriptor import DescriptorError
+
+    (tmp_path / "sub").mkdir()
+    path = write(tmp_path, IN_PLACE, "DoubleIntegrator")
+    mod = path.stem
+    path.write_text(path.read_text().replace(f'"{mod}:', f'"{form.format(mod=mod)}:'))
+    with pytest.raises(DescriptorError) as info:
+        load_robot(path)
+    want = f"'sub.{mod}:DoubleIntegrator'" if form.startswith("sub/") else f"'{mod}:DoubleIntegrator'"
+    assert "system:" in str(info.value) and f"name the module instead: {want}" in str(info.value)

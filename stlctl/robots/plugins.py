@@ -95,6 +95,13 @@ def import_class(target: str, directory: Path, descriptor: Path | str) -> object
     module_name, attr = module_name.strip(), attr.strip()
     if not module_name or not attr:
         raise _err(descriptor, f"expected 'package.module:ClassName', got {target!r}")
+    if module_name.endswith(".py") or "/" in module_name or "\\" in module_name:  # a file path: say what to write
+        parts = [part for part in module_name.removesuffix(".py").replace("\\", "/").split("/")
+                 if part not in ("", ".")]
+        hint = (f"'{'.'.join(parts)}:{attr}'" if ".." not in parts
+                else f"'{parts[-1]}:{attr}' with its directory on PYTHONPATH")
+        raise _err(descriptor, f"{target!r} names a file; name the module instead: {hint} (a module is looked for "
+                   "in the descriptor's directory, then on sys.path)")
     added = str(directory) not in sys.path
     if added:
         sys.path.insert(0, str(directory))
