@@ -43,3 +43,19 @@ def test_shape_errors_name_the_signal_and_the_shapes_it_takes() -> None:
                        r"\(1, 1, 4, 1\)"):
         scalar.robustness(np.zeros((1, 1, 4, 1)))
     assert scalar.robustness(np.array([[0.0], [0.5], [1.5], [0.2]], dtype=np.float32)) == pytest.approx(0.5)
+
+
+def test_a_spec_pickles_after_use_and_runs_in_a_spawned_process() -> None:
+    # The compiled modules (lambdas) and the robot's signal maps (closures) made pickle.dumps fail
+    # once the spec had been evaluated, or at all with a robot: no ProcessPoolExecutor, no spawn.
+    import multiprocessing as mp
+    import pickle
+    from concurrent.futures import ProcessPoolExecutor
+
+    reach = stlctl.load_spec("point_mass_reach", robot="point_mass")
+    states = np.zeros((21, 4))
+    want = reach.robustness(states, semantics="sound")
+    back = pickle.loads(pickle.dumps(reach))
+    assert back.robot.name == "point_mass" and back.robustness(states, semantics="sound") == want
+    with ProcessPoolExecutor(1, mp_context=mp.get_context("spawn")) as pool:
+        assert list(pool.map(reach.robustness, [states])) == [reach.robustness(states)]

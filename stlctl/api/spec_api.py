@@ -75,6 +75,20 @@ class Spec:
     def __repr__(self) -> str:
         return f"Spec({self.name!r}, horizon={self.horizon}, signals={self.signals})"
 
+    # Pickling (a spec sent to a spawned process, a ProcessPoolExecutor): the compiled modules hold
+    # lambdas and a robot's signal maps are closures, so a spec travels as its checked formula and
+    # the robot's descriptor path, and is rebuilt on arrival.
+    def __getstate__(self) -> dict[str, Any]:
+        return {"core": self.core, "dims": self._dims, "robot": None if self.robot is None else str(self.robot.path)}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        robot = state["robot"]
+        if robot is not None:
+            from stlctl.robots.descriptor import load_robot
+
+            robot = load_robot(Path(robot))
+        self.__init__(state["core"], robot, state["dims"])  # type: ignore[misc]
+
     # ------------------------------------------------------------ evaluation
     def robustness(self, signals: Any, semantics: str = "classical", strict_until: bool = False, *,
                    nu: float = 5.0, temperature: float = 10.0) -> Any:
