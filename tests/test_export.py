@@ -182,6 +182,27 @@ def test_signals_that_are_not_affine_are_refused() -> None:
         _linear_signals(Filt(lambda X: torch.stack([torch.cos(X[:, 0]), X[:, 1]], -1)), 4)
 
 
+def test_an_affine_signal_computed_in_float32_is_affine() -> None:
+    """A user's map ``s[..., :2].float()`` is affine to float32 rounding: it was refused as "not affine"
+    by both the one-matrix path and the per-signal fit (qa_robots); a float32 cos still is refused."""
+    import torch
+
+    from stlctl.export.writer import _affine_fit, _linear_signals
+
+    class Filt:
+        def __init__(self, h) -> None:  # noqa: ANN001
+            self.lin = type("Lin", (), {"vars": (("p", 0), ("p", 1)), "h": staticmethod(h)})()
+
+    S, s0 = _linear_signals(Filt(lambda X: (3.0 * X[:, :2] + 0.5).float()), 4)
+    np.testing.assert_allclose(S, [[3, 0, 0, 0], [0, 3, 0, 0]], atol=1e-5)
+    np.testing.assert_allclose(s0, [0.5, 0.5], atol=1e-5)
+    fit = _affine_fit(lambda X: X[..., 1:2].float() - 2.0, 3)
+    assert fit is not None and np.allclose(fit[0], [[0, 1, 0]], atol=1e-5) and np.allclose(fit[1], [-2.0], atol=1e-5)
+    assert _affine_fit(lambda X: torch.cos(X[..., :1]).float(), 3) is None
+    with pytest.raises(ExportError, match="not affine"):
+        _linear_signals(Filt(lambda X: torch.cos(X[:, :2]).float()), 4)
+
+
 ARM_TINY = ["--set", "n_init_runs=4", "--set", "runs_per_cycle=1", "--set", "eval_episodes=1",
             "--set", "model.max_epochs=3", "--set", "policy.layers=1", "--set", "policy.width=8",
             "--set", "improve.n_rollouts=8", "--set", "improve.max_iterations=2", "--set", "improve.min_iterations=1",

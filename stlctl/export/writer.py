@@ -64,6 +64,12 @@ def runtime_source() -> str:
     return text.replace("# @@STEPS@@\n", _steps())
 
 
+def _tolerance(H: np.ndarray) -> float:
+    """How far from an affine fit a map's values may be and still be affine: 1e-9 (relative), or the
+    rounding of a map that computes in float32 (a user's ``s[..., :2].float()`` was refused)."""
+    return max(1e-9, 64 * float(np.finfo(H.dtype).eps)) * (1.0 + float(np.abs(H).max()))
+
+
 def _linear_signals(filt: Any, n: int) -> tuple[np.ndarray, np.ndarray]:
     """``S, s0`` with ``h(x) = S x + s0`` for the filter's barrier signals, or an ExportError."""
     import torch
@@ -75,7 +81,7 @@ def _linear_signals(filt: Any, n: int) -> tuple[np.ndarray, np.ndarray]:
     A = np.hstack([X, np.ones((len(X), 1))])
     coef, *_ = np.linalg.lstsq(A, H, rcond=None)
     err = np.abs(A @ coef - H).max()
-    if err > 1e-9 * (1.0 + np.abs(H).max()):
+    if err > _tolerance(H):
         names = sorted({name for name, _ in filt.lin.vars})
         raise ExportError(f"the barrier signal(s) {', '.join(names)} are not affine in the state (max error "
                           f"{err:.3g}); the standalone runtime evaluates affine signals only")
@@ -93,7 +99,7 @@ def _affine_fit(fn: Any, n: int) -> tuple[np.ndarray, np.ndarray] | None:
         H = fn(torch.from_numpy(X)).reshape(len(X), -1).numpy()
     A = np.hstack([X, np.ones((len(X), 1))])
     coef, *_ = np.linalg.lstsq(A, H, rcond=None)
-    if np.abs(A @ coef - H).max() > 1e-9 * (1.0 + np.abs(H).max()):
+    if np.abs(A @ coef - H).max() > _tolerance(H):
         return None
     S, s0 = coef[:n].T.copy(), coef[n].copy()
     S[np.abs(S) < 1e-12], s0[np.abs(s0) < 1e-12] = 0.0, 0.0
