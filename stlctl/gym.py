@@ -207,6 +207,8 @@ class STLEnv(_Base):
             except NotImplementedError as exc:
                 raise UserError(f"stlctl.gym: {exc}") from None
             img = matplotlib.image.imread(str(path))
+        if img.ndim == 2 or img.shape[-1] < 3:  # a grey PNG (with alpha) from a user's render: (H, W) or (H, W, 2)
+            img = np.repeat((img if img.ndim == 2 else img[..., 0])[..., None], 3, axis=-1)
         rgb = img[..., :3]
         return (rgb * 255).round().astype(np.uint8) if rgb.dtype != np.uint8 else rgb
 

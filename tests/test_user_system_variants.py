@@ -107,3 +107,23 @@ def test_a_file_path_as_system_says_which_module_name_to_write(tmp_path, form):
         load_robot(path)
     want = f"'sub.{mod}:DoubleIntegrator'" if form.startswith("sub/") else f"'{mod}:DoubleIntegrator'"
     assert "system:" in str(info.value) and f"name the module instead: {want}" in str(info.value)
+
+
+GREY = IN_PLACE + """
+    def render(self, path, regions, width, height):
+        from PIL import Image
+        Image.fromarray(np.full((height, width), 200, dtype=np.uint8), "L").convert("{mode}").save(path)
+"""
+
+
+@pytest.mark.parametrize("mode", ["L", "LA"])
+def test_gym_frames_of_a_grey_render_are_rgb(tmp_path, mode):
+    """A user's render that writes a grey PNG gave (H, 3) or (H, W, 2) "frames" from the gym bridge."""
+    pytest.importorskip("gymnasium")
+    import stlctl.gym
+
+    env = stlctl.gym.make("task = F[0, 3] (p >= 0)", write(tmp_path, GREY.replace("{mode}", mode), "DoubleIntegrator"),
+                          render_mode="rgb_array", size=(40, 30))
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (30, 40, 3) and frame.dtype == np.uint8 and int(frame[0, 0, 0]) == 200
