@@ -5,7 +5,9 @@
 * durations in constant arithmetic (``F[0, 2 * T]`` with ``const T = 0.5s``) were refused as "not an
   interval bound" inside an interval bound;
 * a keyword where a name or operand goes was lexed as a name, so ``x >= 1 and and y >= 1`` was reported
-  at ``y``, and ``x >= U`` read a signal ``U`` where ``U >= x`` could not.
+  at ``y``, and ``x >= U`` read a signal ``U`` where ``U >= x`` could not;
+* ``0 <= x <= 1``, ``<->``, ``iff``, ``xor`` got a list of every token as their hint;
+* an error on a 7,700-character line printed the whole line and a caret line as long.
 """
 
 from __future__ import annotations
@@ -113,3 +115,33 @@ def test_names_that_start_with_a_keyword_are_still_names() -> None:
 def test_a_duration_is_still_no_value() -> None:
     with pytest.raises(UnitError, match="can only be an interval bound"):
         parse_spec("task = x >= 2s", "t.stl", dt=0.5)
+
+
+@pytest.mark.parametrize("text,col,what,hint", [
+    ("task = 0 <= x <= 1", 15, "comparisons do not chain", "0 <= x and x <= 1"),  # was: expected the end ...
+    ("task = x >= 1 <-> y >= 1", 15, "no '<->' operator", "(a -> b) and (b -> a)"),  # was: unexpected '<'
+    ("task = x >= 1 <=> y >= 1", 15, "no '<=>' operator", "(a -> b) and (b -> a)"),
+    ("task = (x >= 1) iff (y >= 1)", 17, "no 'iff' operator", "(a -> b) and (b -> a)"),
+    ("task = x >= 1 xor y >= 1", 15, "no 'xor' operator", "not (a and b)"),
+])
+def test_operators_stlctl_spells_out_are_named(text: str, col: int, what: str, hint: str) -> None:
+    with pytest.raises(SpecSyntaxError, match=what) as info:
+        parse_spec(text, "t.stl")
+    assert (info.value.pos.line, info.value.pos.col) == (1, col) and hint in info.value.hint
+
+
+def test_a_doubled_comparison_is_not_called_a_chain() -> None:
+    with pytest.raises(SpecSyntaxError) as info:
+        parse_spec("task = x >= >= 1", "t.stl")
+    assert "chain" not in info.value.message and info.value.pos.col == 13
+
+
+def test_an_error_on_a_very_long_line_shows_the_part_around_it() -> None:
+    text = "task = " + " and ".join(f"x >= {i}" for i in range(600)) + " and y >= @"
+    with pytest.raises(SpecError) as info:
+        parse_spec(text, "t.stl")
+    shown = info.value.render().split("\n")
+    assert shown[0] == f"t.stl:1:{len(text)}: error: unexpected character '@'"  # the real column
+    code, caret = shown[2], shown[3]  # was the whole 7,700-character line and a caret line as long
+    assert len(code) < 140 and code.endswith("and y >= @") and "..." in code
+    assert caret.index("^") == code.index("@")

@@ -31,6 +31,9 @@ class Source:
         return lines[n - 1] if 1 <= n <= len(lines) else ""
 
 
+SHOWN_CHARS = 120  # of a longer line, an error shows this many characters around its culprit
+
+
 class SpecError(UserError):
     """An error in a ``.stl`` spec, with its location."""
 
@@ -59,10 +62,16 @@ class SpecError(UserError):
             width = 1
             if self.pos.end_line == self.pos.line and self.pos.end_col > self.pos.col:
                 width = self.pos.end_col - self.pos.col
-            width = max(1, min(width, len(text) - self.pos.col + 1))
+            col = self.pos.col
+            if len(text) > SHOWN_CHARS:  # a generated one-line spec: show the part around the culprit
+                start = max(0, min(col - 1 - SHOWN_CHARS // 3, len(text) - SHOWN_CHARS))
+                end = start + SHOWN_CHARS
+                text = ("..." if start else "") + text[start:end] + ("..." if end < len(text) else "")
+                col = col - start + (3 if start else 0)
+            width = max(1, min(width, len(text) - col + 1))
             pad = " " * len(num)
             # keep the line's tabs in the caret's indent, so the caret lines up at any tab width
-            indent = "".join("\t" if ch == "\t" else " " for ch in text[: self.pos.col - 1])
+            indent = "".join("\t" if ch == "\t" else " " for ch in text[: col - 1])
             out += [f"{pad} |", f"{num} | {text}", f"{pad} | " + indent + "^" * width]
         if self.hint:
             out.append(f"  = help: {self.hint}")

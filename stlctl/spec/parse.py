@@ -25,6 +25,8 @@ __all__ = ["MAX_SPEC_CHARS", "ParsedSpec", "fmt_dt", "parse_text"]
 
 MAX_SPEC_CHARS = 256 * 1024
 KEYWORDS = ("_AND", "_OR", "IMPLIES", "NOT", "IN", "UNTIL", "EVENTUALLY", "ALWAYS", "TRUE", "FALSE")
+_IFF = "(a -> b) and (b -> a) for 'a iff b'"
+MISSING_OPERATORS = {"<->": _IFF, "<=>": _IFF, "iff": _IFF, "xor": "(a or b) and not (a and b) for 'a xor b'"}
 
 TOKEN_NAMES = {
     "RBRACK": "']'", "LBRACK": "'['", "RPAR": "')'", "LPAR": "'('", "COMMA": "','", "COLON": "':'",
@@ -104,6 +106,14 @@ def _syntax_error(exc: UnexpectedInput, text: str) -> SpecError:
         return SpecSyntaxError("'=' is not a comparison", pos, "use >=, <=, > or <")
     if tok.type in KEYWORDS and "NAME" in expected:  # e.g. a CSV column or a const named 'U' or 'in'
         hint += f"; {str(tok)!r} is a keyword, never a name"
+    word = text[tok.start_pos:tok.start_pos + 3] if tok.type == "CMP" and tok.start_pos is not None else str(tok)
+    if word in MISSING_OPERATORS:  # operators of other STL tools, which stlctl spells out
+        wide = Pos(pos.line, pos.col, pos.line, pos.col + len(word))
+        return SpecSyntaxError(f"stlctl has no {word!r} operator", wide, f"write {MISSING_OPERATORS[word]}")
+    stack = getattr(getattr(exc, "state", None), "value_stack", None) or []
+    if tok.type == "CMP" and len(stack) >= 2 and getattr(stack[-2], "type", "") == "CMP":  # `0 <= x` then `<=`
+        return SpecSyntaxError(f"unexpected {str(tok)!r}: comparisons do not chain", pos,
+                               "write 0 <= x and x <= 1, or x in box([0], [1])")
     return SpecSyntaxError(f"unexpected {str(tok)!r}", pos, hint)
 
 
