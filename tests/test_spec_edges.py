@@ -145,3 +145,16 @@ def test_an_error_on_a_very_long_line_shows_the_part_around_it() -> None:
     code, caret = shown[2], shown[3]  # was the whole 7,700-character line and a caret line as long
     assert len(code) < 140 and code.endswith("and y >= @") and "..." in code
     assert caret.index("^") == code.index("@")
+
+
+@pytest.mark.parametrize("text,col,hint", [
+    ("task = x ≥ 1", 10, "write '>=' for ≥"),  # pasted from a paper; was "check for a typo"
+    ("task = x >= −1", 13, "write '-' for −"),
+    ("task = x >= 1 ∧ y >= 1", 15, "write 'and' for ∧"),
+    ("task = x >=\u00a01", 12, "use a plain space"),
+    ("task = température >= 1", 12, "ASCII letters"),
+])
+def test_lookalike_characters_say_what_to_write(text: str, col: int, hint: str) -> None:
+    with pytest.raises(SpecSyntaxError, match="unexpected character") as info:
+        parse_spec(text, "t.stl")
+    assert info.value.pos.col == col and hint in info.value.hint

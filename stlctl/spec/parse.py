@@ -25,6 +25,9 @@ __all__ = ["MAX_SPEC_CHARS", "ParsedSpec", "fmt_dt", "parse_text"]
 
 MAX_SPEC_CHARS = 256 * 1024
 KEYWORDS = ("_AND", "_OR", "IMPLIES", "NOT", "IN", "UNTIL", "EVENTUALLY", "ALWAYS", "TRUE", "FALSE")
+LOOKALIKES = {"≥": "'>='", "≤": "'<='", "−": "'-'", "–": "'-'", "×": "'*'", "·": "'*'", "÷": "'/'", "∧": "'and'",
+              "∨": "'or'", "¬": "'not'", "→": "'->'", "⇒": "'->'", "□": "'G'", "◇": "'F'", "◊": "'F'", "∈": "'in'",
+              "∉": "'not in'", "\xa0": "use a plain space", "\u200b": "delete it", "\u2028": "use a plain line end"}
 _IFF = "(a -> b) and (b -> a) for 'a iff b'"
 MISSING_OPERATORS = {"<->": _IFF, "<=>": _IFF, "iff": _IFF, "xor": "(a or b) and not (a and b) for 'a xor b'"}
 
@@ -85,7 +88,14 @@ def _end_pos(text: str) -> Pos:
 def _syntax_error(exc: UnexpectedInput, text: str) -> SpecError:
     if isinstance(exc, UnexpectedCharacters):
         pos = Pos(exc.line, exc.column, exc.line, exc.column + 1)
-        return SpecSyntaxError(f"unexpected character {exc.char!r}", pos, "check for a typo or a missing operator")
+        char = exc.char
+        hint = "check for a typo or a missing operator"
+        if char in LOOKALIKES:  # pasted from a paper or a word processor
+            hint = f"write {LOOKALIKES[char]} for {char}" if char.isprintable() and not char.isspace() else \
+                f"{LOOKALIKES[char]} (an invisible character, likely pasted)"
+        elif char.isalpha():
+            hint = "names are ASCII letters, digits and '_'"
+        return SpecSyntaxError(f"unexpected character {char!r}", pos, hint)
     if isinstance(exc, UnexpectedEOF):
         return SpecSyntaxError("the file ends in the middle of a statement", _end_pos(text))
     assert isinstance(exc, UnexpectedToken)
