@@ -47,3 +47,21 @@ def test_a_missing_calibration_is_named_not_a_silently_different_filter(run_dir:
     x = np.array([-1.4, 0.1, 0.0, 0.0])
     ref.reset()
     assert np.isfinite(ref.act(x)).all()
+
+
+def test_act_refuses_a_filter_argument_that_is_not_true_or_false(run_dir: Path, tmp_path: Path) -> None:
+    ctrl = stlctl.Controller.load(run_dir)
+    ctrl.reset()
+    x = np.array([-1.4, 0.1, 0.0, 0.0])
+    for bad in (None, "no", 0):
+        with pytest.raises(stlctl.UserError, match="filter must be True or False"):
+            ctrl.act(x, filter=bad)
+    assert ctrl.t == 0                                    # nothing ran, the step counter did not move
+    ctrl.act(x, filter=np.bool_(False))
+    assert ctrl.last_info["filtered"] is False
+    out = stlctl.export.export_run(run_dir, tmp_path / "exp")
+    code = ("import sys; sys.path.insert(0, sys.argv[1]); from stlctl_controller import Controller\n"
+            "c = Controller.load(sys.argv[1]); c.reset()\n"
+            "try:\n    c.act([-1.4, 0.1, 0.0, 0.0], filter=None)\nexcept TypeError as e:\n    print(e)\n")
+    res = subprocess.run([sys.executable, "-c", code, str(out)], capture_output=True, text=True, timeout=120)
+    assert "filter must be True or False" in res.stdout, res.stdout + res.stderr

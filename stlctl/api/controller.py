@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from stlctl.api.spec_api import ArgumentTypeError, SignalShapeError
+from stlctl.api.signal_input import ArgumentTypeError, SignalShapeError, flag
 
 __all__ = ["Controller", "load_robot"]
 
@@ -96,6 +96,7 @@ class Controller:
 
     def act(self, x: Any, filter: bool = True) -> np.ndarray:  # noqa: A002 - the documented keyword
         """The control for state ``x (n,)`` at the current step; then ``t`` advances."""
+        filter = flag("act: filter", filter)  # noqa: A001 - filter=None must not mean "no safety filter"
         if hasattr(x, "detach"):  # a torch tensor, perhaps one that requires grad
             x = x.detach().cpu().numpy()
         try:

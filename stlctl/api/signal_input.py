@@ -70,3 +70,11 @@ def as_batch(name: str, value: Any, d: int, hint: str = "") -> tuple[Any, bool]:
         raise SignalShapeError(f"signal {name!r} has {d} component(s) in the spec, the array has "
                                f"{x.shape[-1]} (shape {shape}); expected {forms}{hint}")
     return (x[None], True) if x.ndim == 2 else (x, False)
+
+
+def flag(name: str, value: Any) -> bool:
+    """A documented True/False argument; anything else is refused, so that ``filter=None`` or
+    ``strict_until="no"`` (truthy) cannot quietly pick the other behaviour."""
+    if not isinstance(value, bool | np.bool_):
+        raise ArgumentTypeError(f"{name} must be True or False, got {value!r:.60}")
+    return bool(value)

@@ -192,6 +192,8 @@ class Controller:
         ``last_info``: ``t``, ``u_nom``, ``u``, ``policy_ms``, ``filtered``, ``modified`` and, when the
         filter ran, ``filter`` (its diagnostics and ``correction = |u - u_nom|``), as in stlctl.
         """
+        if not isinstance(filter, bool | np.bool_):  # filter=None must not mean "no safety filter"
+            raise TypeError(f"act: filter must be True or False, got {filter!r:.60}")
         x = np.asarray(x, dtype=np.float64).reshape(-1)
         if x.shape != (self.n_state,) or not np.isfinite(x).all():
             raise ValueError(f"act: expected a finite state of {self.n_state} numbers, got {x.tolist()}")
