@@ -3,6 +3,8 @@ specs that read no signal, and shape errors that say what the signal needs."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -59,3 +61,26 @@ def test_a_spec_pickles_after_use_and_runs_in_a_spawned_process() -> None:
     assert back.robot.name == "point_mass" and back.robustness(states, semantics="sound") == want
     with ProcessPoolExecutor(1, mp_context=mp.get_context("spawn")) as pool:
         assert list(pool.map(reach.robustness, [states])) == [reach.robustness(states)]
+
+
+def test_true_false_arguments_refuse_other_values() -> None:
+    # strict_until="no" meant strict; Controller.act(x, filter=None) ran the policy without its filter.
+    spec = stlctl.load_spec("task = F[0, 3] (x >= 1)")
+    for bad in ("no", None, 1):
+        for fn in (spec.robustness, spec.trace, spec.satisfied):
+            with pytest.raises(stlctl.UserError, match="strict_until must be True or False"):
+                fn(np.zeros(4), strict_until=bad)
+    assert isinstance(pytest.raises(TypeError, spec.robustness, np.zeros(4), strict_until=None).value,
+                      stlctl.UserError)
+    assert spec.robustness(np.zeros(4), strict_until=np.bool_(True)) == -1.0
+
+
+def test_a_spec_file_whose_path_has_an_equals_sign_is_a_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # Hydra-style folders (outputs/seed=3/spec.stl): a str with '=' was parsed as spec text ("unexpected 'seed'").
+    (tmp_path / "seed=3").mkdir()
+    (tmp_path / "seed=3" / "spec.stl").write_text("task = F[0, 3] (x >= 1)\n")
+    monkeypatch.chdir(tmp_path)
+    for path in ("seed=3/spec.stl", str(tmp_path / "seed=3" / "spec.stl")):
+        spec = stlctl.load_spec(path)
+        assert spec.name == "spec" and spec.horizon == 3
+    assert stlctl.load_spec("task = F[0, 2] (x >= 1)").name == "<spec>"    # text is still text

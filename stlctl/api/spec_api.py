@@ -29,13 +29,18 @@ from numbers import Integral, Real
 from pathlib import Path
 from typing import Any
 
-from stlctl.api.signal_input import ArgumentTypeError, SignalShapeError, _as_tensor, _width, as_batch
+from stlctl.api.signal_input import ArgumentTypeError, SignalShapeError, _as_tensor, _width, as_batch, flag
 
 __all__ = ["Spec", "load_spec", "SignalShapeError", "ArgumentTypeError"]
 
 
 def _looks_like_text(s: str) -> bool:
-    return "\n" in s or "=" in s or not s.strip()  # blank text: the parser says what a spec needs
+    if not ("\n" in s or "=" in s or not s.strip()):  # blank text: the parser says what a spec needs
+        return False
+    try:  # an existing file is a file, also with '=' in its path (outputs/seed=3/spec.stl)
+        return not Path(s).is_file()
+    except (OSError, ValueError):  # a name too long for the OS, a NUL: text
+        return True
 
 
 class Spec:
@@ -117,14 +122,15 @@ class Spec:
         from stlctl.spec.verdict import satisfied
 
         sig, kind = self._prepare(signals)
-        out = satisfied(self.core.formula, sig, strict_until).detach().cpu().numpy().astype(bool)
+        out = satisfied(self.core.formula, sig, flag("strict_until", strict_until)).detach().cpu().numpy().astype(bool)
         return bool(out[0]) if kind[1] else out
 
     # ------------------------------------------------------------ helpers
     def _module(self, semantics: str, strict_until: bool, nu: float, temperature: float) -> Any:
         if not all(isinstance(v, Real) and not isinstance(v, bool) for v in (nu, temperature)):
             raise ArgumentTypeError(f"nu and temperature must be numbers, got {nu!r} and {temperature!r}")
-        key = (semantics, bool(strict_until), float(nu), float(temperature))
+        strict_until = flag("strict_until", strict_until)
+        key = (semantics, strict_until, float(nu), float(temperature))
         if key not in self._compiled:
             from stlctl.spec.robustness import compile_formula
 
