@@ -202,7 +202,7 @@ def spec_for_trace(spec_path: Path, trace: Trace, dt: float | None) -> Spec:
     ``dt``: from --dt or ``trace.time_step(strict=False)``; None where the time column is uneven,
     which is an error only for a spec that has seconds to convert."""
     from stlctl.spec import parse_spec, read_spec_text
-    from stlctl.spec.errors import NeedsDtError
+    from stlctl.spec.errors import NeedsDtError, UnknownNameError
 
     text = read_spec_text(spec_path)
     dims = signal_dims_of(trace)
@@ -213,6 +213,11 @@ def spec_for_trace(spec_path: Path, trace: Trace, dt: float | None) -> Spec:
     except NeedsDtError:
         if dt is None:
             trace.time_step()  # an uneven time column is why there is no dt: say that instead
+        raise
+    except UnknownNameError as exc:
+        name = next((c for c in TIME_COLUMNS if c in trace.columns and exc.message == f"unknown name {c!r}"), None)
+        if name is not None:  # the CSV has it, as its time column
+            exc.hint = f"{trace.path} has a column {name!r}, but 't' and 'time' are its time stamps, never a signal"
         raise
 
 

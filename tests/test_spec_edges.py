@@ -158,3 +158,9 @@ def test_lookalike_characters_say_what_to_write(text: str, col: int, hint: str) 
     with pytest.raises(SpecSyntaxError, match="unexpected character") as info:
         parse_spec(text, "t.stl")
     assert info.value.pos.col == col and hint in info.value.hint
+
+
+def test_reading_the_time_column_as_a_signal_says_why_it_is_unknown(tmp_path: Path) -> None:
+    code, out = _monitor(tmp_path, "task = t >= 0 and x >= 0\n", "t,x\n0,1\n1,2\n")
+    assert code == 1 and "s.stl:1:8" in out and "unknown name 't'" in out
+    assert "has a column 't', but 't' and 'time' are its time stamps" in out  # was: "(its columns): x"
