@@ -80,9 +80,16 @@ def make(spec: Spec | str | Path, robot: RobotSpec | str | Path, *, reward: str 
                   size=size)
 
 
+class EpisodeOrderError(UserError, RuntimeError):
+    """``step()`` before ``reset()`` or after the episode's last control."""
+
+
 def _spec(spec: Spec | str | Path, robot: RobotSpec) -> Spec:
     if isinstance(spec, Spec):
         return spec
+    core = getattr(spec, "core", None)
+    if isinstance(core, Spec):  # the public stlctl.Spec (stlctl.load_spec): its text, checked on this robot
+        return parse_spec(core.source.text, core.source.name, robot.signal_dims(), robot.dt)
     text = str(spec)
     if isinstance(spec, Path) or ("\n" not in text and (text.endswith(".stl") or Path(text).is_file())):
         return load_spec(text, robot)
@@ -174,9 +181,9 @@ class STLEnv(_Base):
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         if not self._trace:
-            raise RuntimeError("stlctl.gym: call reset() before step()")
+            raise EpisodeOrderError("stlctl.gym: call reset() before step()")
         if len(self._trace) > self.steps:
-            raise RuntimeError("stlctl.gym: the episode is over; call reset()")
+            raise EpisodeOrderError("stlctl.gym: the episode is over; call reset()")
         u = self.system.clip(self._vector(action, self.robot.control_names, "the action"))
         x = np.asarray(self.system.step(u), dtype=np.float64)
         self._trace.append(x)

@@ -84,3 +84,20 @@ def test_a_spec_file_whose_path_has_an_equals_sign_is_a_file(tmp_path: Path, mon
         spec = stlctl.load_spec(path)
         assert spec.name == "spec" and spec.horizon == 3
     assert stlctl.load_spec("task = F[0, 2] (x >= 1)").name == "<spec>"    # text is still text
+
+
+def test_gym_make_takes_the_public_spec_and_misuse_is_a_user_error() -> None:
+    pytest.importorskip("gymnasium")
+    import stlctl.gym
+
+    # stlctl.load_spec's Spec went through str(): "unexpected 'Spec'" at 1:1
+    spec = stlctl.load_spec("point_mass_reach", robot="point_mass")
+    env = stlctl.gym.make(spec, "point_mass")
+    assert env.steps == spec.horizon == 20
+    with pytest.raises(stlctl.UserError, match="call reset"):    # was a bare RuntimeError
+        env.step([0.0, 0.0])
+    env.reset(seed=0)
+    for _ in range(env.steps):
+        env.step([0.0, 0.0])
+    with pytest.raises(RuntimeError, match="the episode is over"):  # still a RuntimeError too
+        env.step([0.0, 0.0])
