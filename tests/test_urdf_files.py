@@ -79,3 +79,35 @@ def test_an_sdf_file_is_named_as_not_a_urdf(tmp_path, rel):
         load_robot(_descriptor(tmp_path, f"pybullet_data:{rel}"))
     msg = str(info.value)
     assert "urdf:" in msg and rel.split("/")[-1] in msg and "<sdf>" in msg and "\n" not in msg
+
+
+TINY = ["--cycles", "1", "--set", "n_init_runs=4", "--set", "runs_per_cycle=1", "--set", "eval_episodes=1",
+        "--set", "model.max_epochs=3", "--set", "policy.layers=1", "--set", "policy.width=8",
+        "--set", "improve.n_rollouts=8", "--set", "improve.max_iterations=1", "--set", "improve.min_iterations=1",
+        "--set", "improve.val_size=8", "--set", "improve.val_every=1", "--set", "eval_overlap=false"]
+
+
+@pytest.mark.parametrize("form", ["urdf:\n  a.urdf\n", "urdf: >-\n  a.urdf\n", "urdf: &file a.urdf\nname: *file\n"])
+def test_a_relative_urdf_written_over_two_lines_trains(tmp_path, form, monkeypatch):
+    """The run directory's copy of the descriptor makes a relative ``urdf:`` absolute by editing its line;
+    with the value on the next line (or an anchor used elsewhere) the edit broke the YAML: exit 70 at
+    ``stlctl train``. Train from another directory, then evaluate the run from a third."""
+    from typer.testing import CliRunner
+
+    from stlctl.cli import app
+
+    (tmp_path / "arm").mkdir()
+    (tmp_path / "arm" / "a.urdf").write_text(ARM)
+    text = _descriptor(tmp_path / "arm", "a.urdf").read_text()
+    desc = tmp_path / "arm" / "arm.yaml"
+    desc.write_text(form + "\n".join(line for line in text.splitlines() if not line.startswith("urdf:")) + "\n")
+    (tmp_path / "spec.stl").write_text("task = F[0, 5] (p.z >= -1)\nsafety = G[0, 5] (p.z >= -2)\n")
+    (tmp_path / "work").mkdir()
+    monkeypatch.chdir(tmp_path / "work")
+    res = CliRunner().invoke(app, ["train", "../spec.stl", "--robot", "../arm/arm.yaml", "--run", "run", *TINY])
+    assert res.exit_code == 0, res.output
+    copy = yaml.safe_load((tmp_path / "work" / "run" / "robot.yaml").read_text())
+    assert copy["urdf"] == str(tmp_path / "arm" / "a.urdf")
+    monkeypatch.chdir(tmp_path)
+    res = CliRunner().invoke(app, ["eval", "work/run", "--episodes", "1", "--json"])
+    assert res.exit_code == 0, res.output

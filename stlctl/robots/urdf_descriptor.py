@@ -81,7 +81,11 @@ def portable_descriptor_text(descriptor: Path) -> str:
     line = re.compile(r"^urdf:[ \t]*(?:'[^']*'|\"[^\"]*\"|[^#\n]*?)[ \t]*(#.*)?$", re.MULTILINE)
     new, count = line.subn(lambda m: f"urdf: {json.dumps(absolute)}" + (f"  {m.group(1)}" if m.group(1) else ""),
                            text, count=1)
-    if count == 1 and yaml.safe_load(new).get("urdf") == absolute:
+    try:  # the value on the next line, a block scalar, an anchor used elsewhere: the edit breaks the YAML
+        edited = yaml.safe_load(new) if count == 1 else None
+    except yaml.YAMLError:
+        edited = None
+    if isinstance(edited, dict) and edited.get("urdf") == absolute:
         return new
     return yaml.safe_dump({**raw, "urdf": absolute}, sort_keys=False)  # flow style etc.: drop comments
 
