@@ -164,3 +164,13 @@ def test_reading_the_time_column_as_a_signal_says_why_it_is_unknown(tmp_path: Pa
     code, out = _monitor(tmp_path, "task = t >= 0 and x >= 0\n", "t,x\n0,1\n1,2\n")
     assert code == 1 and "s.stl:1:8" in out and "unknown name 't'" in out
     assert "has a column 't', but 't' and 'time' are its time stamps" in out  # was: "(its columns): x"
+
+
+def test_a_true_comparison_of_constants_beside_the_safety_conjuncts_needs_no_row() -> None:
+    # 'and 1 < 2' was folded to 'true' before comparisons of constants became predicates; since then
+    # it was refused as "each safety conjunct must be G[a,b] (predicate)"
+    spec = parse_spec("safety = G[0, 5] (p.x <= 3) and 1 < 2", "t.stl", {"p": 2})
+    assert [b.label for b in spec.barriers] == ["p.x <= 3"]
+    with pytest.raises(SpecError, match="false, so safety never holds") as info:
+        parse_spec("safety = G[0, 5] (p.x <= 3) and 2 < 1", "t.stl", {"p": 2})
+    assert info.value.pos.col == 33

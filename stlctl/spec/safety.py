@@ -250,15 +250,15 @@ def classify_safety(safety: Formula | None, pretty: callable | None = None) -> l
         return []
     out: list[Barrier] = []
     for conj in conjuncts(safety):
+        if _constant_holds(conj):  # `and 1 < 2` beside the G's, as `and true`
+            continue
         if not isinstance(conj, Always):
             raise SafetyClassError("each safety conjunct must be G[a,b] (predicate)", conj.pos,
                                    "move reachability and timing goals into 'task'")
         label = pretty(conj.child) if pretty else ""
         for pred in _predicates(conj.child, conj):
-            if isinstance(pred, Predicate) and isinstance(pred.mu, Num):  # a comparison of constants
-                if pred.mu.value > 0 or (pred.mu.value == 0 and pred.op in (">=", "<=")):
-                    continue  # holds for every signal: no barrier row (as 'and true')
-                raise SafetyClassError("this comparison of constants is false, so safety never holds", pred.pos)
+            if _constant_holds(pred):
+                continue  # holds for every signal: no barrier row (as 'and true')
             try:
                 if isinstance(pred, InRegion):
                     out.extend(_region_barriers(pred, conj, conj.a, conj.b, label))
@@ -273,6 +273,15 @@ def classify_safety(safety: Formula | None, pretty: callable | None = None) -> l
                 raise SafetyClassError(f"safety predicate is not affine or quadratic in the signals: {exc}",
                                        pred.pos, "the CBF filter needs b(s) = s'Qs + q's + c >= 0") from None
     return out
+
+
+def _constant_holds(f: Formula) -> bool:
+    """True for a comparison of constants that holds; one that fails is an error; False for the rest."""
+    if not (isinstance(f, Predicate) and isinstance(f.mu, Num)):
+        return False
+    if f.mu.value > 0 or (f.mu.value == 0 and f.op in (">=", "<=")):
+        return True
+    raise SafetyClassError("this comparison of constants is false, so safety never holds", f.pos)
 
 
 def _predicates(f: Formula, conj: Formula) -> Sequence[Predicate | InRegion]:
