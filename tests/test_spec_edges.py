@@ -174,3 +174,9 @@ def test_a_true_comparison_of_constants_beside_the_safety_conjuncts_needs_no_row
     with pytest.raises(SpecError, match="false, so safety never holds") as info:
         parse_spec("safety = G[0, 5] (p.x <= 3) and 2 < 1", "t.stl", {"p": 2})
     assert info.value.pos.col == 33
+
+
+def test_a_const_named_like_a_csv_column_names_the_csv_not_a_robot(tmp_path: Path) -> None:
+    code, out = _monitor(tmp_path, "const lo = 1\ntask = x >= lo\n", "x,lo\n1,2\n")
+    assert code == 1 and "s.stl:1:7" in out and "'lo' is one of the signals of" in out and "t.csv" in out
+    assert "robot" not in out  # was: 'lo' is a signal of the robot and cannot be redefined

@@ -96,7 +96,10 @@ class Builder(TermRules):
             raise RedefinitionError(f"{name!r} is already defined (line {first.line})", pos,
                                     "each const, region and let name can be defined once")
         if self.signals is not None and name in self.signals:
-            raise RedefinitionError(f"{name!r} is a signal of the robot and cannot be redefined", pos)
+            if self.signal_origin == "the robot's signals":
+                raise RedefinitionError(f"{name!r} is a signal of the robot and cannot be redefined", pos)
+            raise RedefinitionError(f"{name!r} is one of {self.signal_origin}, so it cannot be redefined", pos,
+                                    "rename one of them")  # a CSV column, not a robot's signal
         if name in V.FUNCTIONS or name in ("task", "safety"):
             raise RedefinitionError(f"{name!r} is a reserved word", pos)
         self.env[name] = (kind, value, pos)
