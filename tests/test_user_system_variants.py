@@ -127,3 +127,42 @@ def test_gym_frames_of_a_grey_render_are_rgb(tmp_path, mode):
     env.reset(seed=0)
     frame = env.render()
     assert frame.shape == (30, 40, 3) and frame.dtype == np.uint8 and int(frame[0, 0, 0]) == 200
+
+
+CHATTY = """
+import numpy as np
+print("module imported")
+
+class Chatty:
+    def __init__(self, robot):
+        print("constructed")
+        self.dt, self.x = robot.dt, np.zeros(2)
+    def reset(self, x0):
+        print("reset", x0)
+        self.x = np.array(x0, dtype=float)
+    def step(self, u):
+        print("step", u)
+        self.x = self.x + self.dt * np.array([self.x[1], u[0]])
+        return self.x.copy()
+    @staticmethod
+    def signal_maps():
+        print("maps")
+        return {"twice": lambda s: 2.0 * s[..., :1]}
+"""
+
+
+def test_what_a_user_system_prints_stays_off_stdout_with_json(tmp_path):
+    """``--json`` prints one JSON document on stdout; a user module that prints (at import, in
+    ``__init__``, ``reset``, ``step``) put its lines before it and broke it. They go to stderr."""
+    import json
+    import os
+    import subprocess
+
+    path = write(tmp_path, CHATTY, "Chatty")
+    (tmp_path / "s.stl").write_text("task = F[0, 3] (p >= 0)\n")
+    res = subprocess.run([sys.executable, "-m", "stlctl", "check", "s.stl", "--robot", path.name, "--json"],
+                         cwd=tmp_path, capture_output=True, text=True, timeout=120,
+                         env={**os.environ, "OMP_NUM_THREADS": "1"})
+    assert res.returncode == 0, res.stderr
+    assert json.loads(res.stdout)["horizon"] == 3
+    assert "module imported" in res.stderr and "constructed" in res.stderr and "step" in res.stderr

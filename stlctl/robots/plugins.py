@@ -40,7 +40,7 @@ import yaml
 
 from stlctl.robots.errors import DescriptorError
 from stlctl.robots.system import System, register_system, systems
-from stlctl.robots.user_system import describe, wrap
+from stlctl.robots.user_system import describe, to_stderr, wrap
 
 GROUP = "stlctl.systems"
 
@@ -66,7 +66,8 @@ def system_class(name: object, descriptor: Path | str, search_dir: Path | str | 
     if name in eps:
         ep = eps[name]
         try:
-            user_cls = ep.load()
+            with to_stderr():
+                user_cls = ep.load()
         except Exception as exc:  # noqa: BLE001 - any failure of the user's package is reported
             raise _err(descriptor, f"entry point {name!r} ({ep.value}) of group {GROUP} cannot be loaded: "
                        f"{describe(exc)}") from None
@@ -106,7 +107,8 @@ def import_class(target: str, directory: Path, descriptor: Path | str) -> object
     if added:
         sys.path.insert(0, str(directory))
     try:
-        module = importlib.import_module(module_name)
+        with to_stderr():  # a module may print when imported
+            module = importlib.import_module(module_name)
     except ModuleNotFoundError as exc:
         if exc.name is not None and (module_name == exc.name or module_name.startswith(exc.name + ".")):
             raise _err(descriptor, f"no module {module_name!r} in {directory} (the descriptor's directory) "

@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import inspect
 import os
+import sys
 import sysconfig
 import traceback
 from collections.abc import Callable
@@ -51,6 +52,12 @@ def describe(exc: BaseException) -> str:
     return text
 
 
+def to_stderr() -> contextlib.AbstractContextManager[Any]:
+    """Around the user's code: what it prints goes to stderr, so stdout keeps the one JSON document of
+    ``--json`` (``stlctl check``, ``robots``, ``eval``), as PyBullet's own messages do."""
+    return contextlib.redirect_stdout(sys.stderr)
+
+
 def wrap(user_cls: type, label: str) -> type[System]:
     """A ``System`` subclass driving ``user_cls`` (``label`` names it in messages)."""
     attrs: dict[str, Any] = {"user_cls": user_cls, "label": label,
@@ -76,7 +83,8 @@ class UserSystem(System):
         UserSystemError naming the system, the call and the user's line (one line from the CLI, also
         from an evaluation worker; the original exception is its ``__cause__``)."""
         try:
-            return fn(*args)
+            with to_stderr():
+                return fn(*args)
         except UserError:
             raise
         except (Exception, SystemExit) as exc:  # noqa: BLE001 - anything the user's code raises
@@ -142,7 +150,8 @@ class UserSystem(System):
         user_check = getattr(cls.user_cls, "check_descriptor", None)
         if user_check is not None:
             try:
-                user_check(robot)
+                with to_stderr():
+                    user_check(robot)
             except UserError:  # the user's own DescriptorErrors pass through unchanged
                 raise
             except Exception as exc:  # noqa: BLE001 - a bug in the user's check: say where, no traceback
@@ -180,7 +189,8 @@ class UserSystem(System):
         try:
             if callable(provider):
                 takes = len(inspect.signature(provider).parameters)
-                provider = provider(dict(ctx.params)) if takes >= 1 else provider()
+                with to_stderr():
+                    provider = provider(dict(ctx.params)) if takes >= 1 else provider()
         except Exception as exc:  # noqa: BLE001 - the user's code failed: say where, no traceback
             raise fail(f"signal_maps() failed: {describe(exc)}") from None
         if not isinstance(provider, dict):
