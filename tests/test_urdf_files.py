@@ -35,10 +35,11 @@ def _descriptor(tmp_path: Path, urdf: str, n: int = 1, link: str = "l1") -> Path
     return path
 
 
-@pytest.mark.parametrize("text", ["\n\n" + '<?xml version="1.0"?>\n' + ARM, ARM + "\0", "\n  " + ARM])
+@pytest.mark.parametrize("text", ["\n\n" + '<?xml version="1.0"?>\n' + ARM, ARM + "\0", "\n  " + ARM,
+                                  ARM.replace('name="a">', 'name="a" xmlns="http://www.ros.org/urdf">', 1)])
 def test_files_pybullet_loads_load(tmp_path, text):
-    """Blank lines before the XML declaration (pybullet_data's biped2d_pybullet.urdf) and a NUL at the
-    end (its humanoid.urdf): PyBullet's parser takes both; stlctl refused them as malformed XML."""
+    """Blank lines before the XML declaration (pybullet_data's biped2d_pybullet.urdf), a NUL at the end
+    (its humanoid.urdf), a default XML namespace: PyBullet's parser takes them; stlctl refused them."""
     (tmp_path / "a.urdf").write_bytes(text.encode())
     robot = load_robot(_descriptor(tmp_path, "a.urdf"))
     system = robot.make_system()

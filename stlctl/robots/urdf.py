@@ -122,6 +122,9 @@ def parse_urdf(path: Path) -> UrdfModel:
         root_el = ET.fromstring(data.lstrip() if data.lstrip().startswith(b"<?xml") else data)
     except (OSError, ET.ParseError) as exc:
         raise UrdfError(f"cannot read URDF {path}: {exc}") from None
+    for el in root_el.iter():  # <robot xmlns="...">: tinyxml2 knows no namespaces, PyBullet reads the file as if none
+        if isinstance(el.tag, str) and el.tag.startswith("{"):
+            el.tag = el.tag.split("}", 1)[1]
     if root_el.tag != "robot":  # an SDF or MJCF file: PyBullet's loadURDF refuses it too
         raise UrdfError(f"{path} is not a URDF: its root element is <{root_el.tag}>, not <robot>")
     links = tuple(el.get("name", "") for el in root_el.findall("link"))
