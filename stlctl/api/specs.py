@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from stlctl.errors import UserError
 from stlctl.resources import find_spec
 from stlctl.spec import Spec, load_spec
 from stlctl.spec.errors import SafetyClassError
@@ -112,6 +113,25 @@ def robot_list() -> list[RobotSummary]:
     return out
 
 
+class SceneOutputError(UserError):
+    """``robots show``: an image size or an ``--out`` path that cannot be written."""
+
+
+MAX_PIXELS = 8192  # per side; PyBullet aborts the process (std::bad_alloc) on a negative size
+
+
+def _check_output(out_path: Path, width: int, height: int) -> None:
+    """Before any work: a size PyBullet and the PNG writer can take, and a file path one can write."""
+    for opt, v in (("--width", width), ("--height", height)):
+        if not 16 <= v <= MAX_PIXELS:
+            raise SceneOutputError(f"{opt} must be 16 to {MAX_PIXELS} pixels, got {v}")
+    if out_path.is_dir():
+        raise SceneOutputError(f"{out_path} is a folder: give the PNG file to write (e.g. {out_path / 'scene.png'})")
+    parent = next((p for p in out_path.parents if p.exists()), None)
+    if parent is not None and not parent.is_dir():
+        raise SceneOutputError(f"cannot write {out_path}: {parent} is a file, not a folder")
+
+
 def render_scene(name: str | Path, out_path: Path, spec: Path | None = None, width: int = 960,
                  height: int = 720) -> Path:
     """A robot's scene at a sampled initial state, with a spec's regions, as a PNG."""
@@ -119,6 +139,8 @@ def render_scene(name: str | Path, out_path: Path, spec: Path | None = None, wid
 
     from stlctl.robots.descriptor import DescriptorError, load_robot
 
+    out_path = Path(out_path)
+    _check_output(out_path, width, height)
     rob = load_robot(name)
     regions = list(load_spec(spec, rob).all_regions().values()) if spec else []
     system = rob.make_system()
@@ -128,5 +150,7 @@ def render_scene(name: str | Path, out_path: Path, spec: Path | None = None, wid
             return system.render(out_path, regions, width, height)
         except NotImplementedError as exc:
             raise DescriptorError(rob.path, "system", f"{rob.system} cannot render: {exc}") from None
+        except OSError as exc:  # a folder one may not write, /proc, a full disk: the file, in one line
+            raise SceneOutputError(f"cannot write {out_path}: {exc.strerror or exc}") from None
     finally:
         system.close()
