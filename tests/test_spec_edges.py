@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -180,3 +181,17 @@ def test_a_const_named_like_a_csv_column_names_the_csv_not_a_robot(tmp_path: Pat
     code, out = _monitor(tmp_path, "const lo = 1\ntask = x >= lo\n", "x,lo\n1,2\n")
     assert code == 1 and "s.stl:1:7" in out and "'lo' is one of the signals of" in out and "t.csv" in out
     assert "robot" not in out  # was: 'lo' is a signal of the robot and cannot be redefined
+
+
+@pytest.mark.parametrize("text,where,what,hint", [
+    ("task = x != 1", (1, 10), "'!=' is not a comparison", "x < 1 or x > 1"),  # was: unexpected '=', expected 'in'
+    ("// the goal\ntask = x >= 1", (1, 1), "unexpected '//'", "comments start with '#'"),
+    ("task = x >= 1 // the goal", (1, 15), "unexpected '//'", "comments start with '#'"),  # was at the 2nd '/'
+    ("task = x >= 1 /* c */", (1, 15), "unexpected '/*'", "comments start with '#'"),
+    ("task = x >= 1;", (1, 14), "unexpected character ';'", "needs no ';'"),
+    ("task = x >= 1\nphi = x >= 2", (2, 1), "a statement starts with const", "let phi = ..."),
+])
+def test_habits_of_other_languages_are_named(text: str, where: tuple[int, int], what: str, hint: str) -> None:
+    with pytest.raises(SpecSyntaxError, match=re.escape(what)) as info:
+        parse_spec(text, "t.stl")
+    assert (info.value.pos.line, info.value.pos.col) == where and hint in info.value.hint

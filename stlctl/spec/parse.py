@@ -95,6 +95,8 @@ def _syntax_error(exc: UnexpectedInput, text: str) -> SpecError:
                 f"{LOOKALIKES[char]} (an invisible character, likely pasted)"
         elif char.isalpha():
             hint = "names are ASCII letters, digits and '_'"
+        elif char == ";":
+            hint = "a statement needs no ';': the next one starts with const, region, let, task or safety"
         return SpecSyntaxError(f"unexpected character {char!r}", pos, hint)
     if isinstance(exc, UnexpectedEOF):
         return SpecSyntaxError("the file ends in the middle of a statement", _end_pos(text))
@@ -120,11 +122,32 @@ def _syntax_error(exc: UnexpectedInput, text: str) -> SpecError:
     if word in MISSING_OPERATORS:  # operators of other STL tools, which stlctl spells out
         wide = Pos(pos.line, pos.col, pos.line, pos.col + len(word))
         return SpecSyntaxError(f"stlctl has no {word!r} operator", wide, f"write {MISSING_OPERATORS[word]}")
+    habit = _other_language(tok, text, expected, pos)
+    if habit is not None:
+        return habit
     stack = getattr(getattr(exc, "state", None), "value_stack", None) or []
     if tok.type == "CMP" and len(stack) >= 2 and getattr(stack[-2], "type", "") == "CMP":  # `0 <= x` then `<=`
         return SpecSyntaxError(f"unexpected {str(tok)!r}: comparisons do not chain", pos,
                                "write 0 <= x and x <= 1, or x in box([0], [1])")
     return SpecSyntaxError(f"unexpected {str(tok)!r}", pos, hint)
+
+
+def _other_language(tok: Token, text: str, expected: list[str], pos: Pos) -> SpecError | None:
+    """Habits from C, Python or other STL tools: ``!=``, ``//`` comments, ``phi = ...`` statements."""
+    at = tok.start_pos if tok.start_pos is not None else -1
+    if tok.type == "EQUAL" and at > 0 and text[at - 1] == "!":
+        return SpecSyntaxError("'!=' is not a comparison", Pos(pos.line, pos.col - 1, pos.line, pos.col + 1),
+                               "write x < 1 or x > 1; a robustness needs >=, <=, > or <")
+    for start in (at, at - 1):  # the parser stops at the first '/' of '//' or at the second
+        if str(tok) in "/*" and start >= 0 and text[start:start + 2] in ("//", "/*"):
+            where = Pos(pos.line, pos.col - (at - start), pos.line, pos.col - (at - start) + 2)
+            return SpecSyntaxError(f"unexpected {text[start:start + 2]!r}", where,
+                                   "comments start with '#' and end with the line")
+    line_start = text.rfind("\n", 0, max(at, 0)) + 1
+    if tok.type == "NAME" and not text[line_start:at].strip() and text[tok.end_pos:].lstrip().startswith("="):
+        return SpecSyntaxError(f"unexpected {str(tok)!r}: a statement starts with const, region, let, task or "
+                               "safety", pos, f"name a formula with 'let {tok} = ...', then write 'task = {tok}'")
+    return None
 
 
 def _previous_token(exc: UnexpectedToken) -> Token | None:
