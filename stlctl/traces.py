@@ -68,7 +68,8 @@ class Trace:
                 if step <= 0 or np.abs(d - step).max() > 1e-6 * max(1.0, step):
                     if not strict:
                         return None
-                    raise TraceError(f"{self.path}: column {name!r} is not evenly spaced (steps from {d.min():g} to "
+                    what = "does not increase" if step <= 0 else "is not evenly spaced"
+                    raise TraceError(f"{self.path}: column {name!r} {what} (steps from {d.min():g} to "
                                      f"{d.max():g}), so it gives no dt for the spec's seconds; pass --dt SECONDS")
                 return step
         return None

@@ -136,7 +136,7 @@
   - csv/time_backwards.csv
   expect:
   - csv/time_backwards.csv
-  - not evenly spaced
+  - does not increase
   exit:
   - 1
 - id: csv-too_short

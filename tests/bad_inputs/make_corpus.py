@@ -172,7 +172,7 @@ csvs = {
   "duplicate_header": ("t,x,x\n0,1,1\n0.1,2,2\n0.2,3,3\n", ":1: duplicate column name 'x'"),
   "blank_header": ("t,,x\n0,1,1\n0.1,2,2\n0.2,3,3\n", ":1: column 2 of the header has no name"),
   "uneven_time": ("t,x\n0,1\n0.1,2\n0.5,3\n", "not evenly spaced"),
-  "time_backwards": ("t,x\n0.2,1\n0.1,2\n0,3\n", "not evenly spaced"),
+  "time_backwards": ("t,x\n0.2,1\n0.1,2\n0,3\n", "does not increase"),
   "too_short": ("t,x\n0,1\n0.1,2\n", "2 samples, but the formula needs 3"),
   "quote_unclosed": ('t,x\n0,"1\n0.1,2\n', "csv"),
 }
