@@ -195,3 +195,16 @@ def test_habits_of_other_languages_are_named(text: str, where: tuple[int, int], 
     with pytest.raises(SpecSyntaxError, match=re.escape(what)) as info:
         parse_spec(text, "t.stl")
     assert (info.value.pos.line, info.value.pos.col) == where and hint in info.value.hint
+
+
+def test_a_vector_use_of_a_free_name_without_a_robot_says_names_are_scalars() -> None:
+    with pytest.raises(SpecError, match="cannot subtract a scalar and a 2-vector") as info:
+        parse_spec("task = norm(p - [1, 1]) <= 1", "t.stl")  # stlctl check planar_reach.stl, no --robot
+    assert "every free name is a scalar signal (here: p)" in info.value.hint  # was no hint at all
+
+
+def test_the_check_tree_shows_until_bounds_in_seconds_like_f_and_g() -> None:
+    from stlctl.spec.pretty import tree_lines
+
+    spec = parse_spec("task = (x >= 0) U[0, 1s] (y >= 1)", "t.stl", dt=0.25)
+    assert tree_lines(spec.formula, 0.25)[0][1].startswith("U[0, 4] (0s..1s)")  # was "U[0, 4]" alone

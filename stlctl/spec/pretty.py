@@ -152,12 +152,10 @@ def tree_lines(f: Formula, dt: float | None = None) -> list[tuple[int, str]]:
             return "->" + hs
         if isinstance(n, Not):
             return "not" + hs
-        if isinstance(n, (Eventually, Always)):
-            op = "F" if isinstance(n, Eventually) else "G"
+        if isinstance(n, (Eventually, Always, Until)):
+            op = "F" if isinstance(n, Eventually) else ("G" if isinstance(n, Always) else "U")
             secs = f" ({n.a * dt:.4g}s..{n.b * dt:.4g}s)" if dt else ""
             return f"{op}[{n.a}, {n.b}]{secs}" + hs
-        if isinstance(n, Until):
-            return f"U[{n.a}, {n.b}]" + hs
         return formula_text(n)
 
     def walk(n: Formula, depth: int) -> None:
