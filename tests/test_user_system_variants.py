@@ -166,3 +166,40 @@ def test_what_a_user_system_prints_stays_off_stdout_with_json(tmp_path):
     assert res.returncode == 0, res.stderr
     assert json.loads(res.stdout)["horizon"] == 3
     assert "module imported" in res.stderr and "constructed" in res.stderr and "step" in res.stderr
+
+
+MATMUL = IN_PLACE + """
+    @staticmethod
+    def signal_maps():
+        import torch
+        pick = torch.as_tensor(np.array([[1.0], [0.0]]))      # float64, as numpy makes it
+        return {"pm": lambda s: s @ pick, "shift": lambda s: s[..., :1] + torch.as_tensor(np.array([0.5]))}
+"""
+TINY = ["--cycles", "1", "--set", "n_init_runs=4", "--set", "runs_per_cycle=1", "--set", "eval_episodes=1",
+        "--set", "model.max_epochs=3", "--set", "policy.layers=1", "--set", "policy.width=8",
+        "--set", "improve.n_rollouts=8", "--set", "improve.max_iterations=2", "--set", "improve.min_iterations=1",
+        "--set", "improve.val_size=8", "--set", "improve.val_every=1", "--set", "eval_overlap=false"]
+
+
+def test_a_signal_map_with_float64_constants_trains(tmp_path, monkeypatch):
+    """``s @ torch.as_tensor(np_matrix)`` works on the float64 states of the load-time probe and failed
+    on policy training's float32 ones: "expected m1 and m2 to have the same dtype", exit 70 (qa_robots).
+    Such a map now runs in float64; every user map's result has the states' dtype."""
+    import torch
+    from typer.testing import CliRunner
+
+    from stlctl.cli import app
+
+    path = write(tmp_path, MATMUL, "DoubleIntegrator")
+    path.write_text(path.read_text().replace("p: {state: [p]}", "pm: {map: pm}\n  shift: {map: shift}"))
+    robot = load_robot(path)
+    s = torch.tensor([[0.25, 1.0]], dtype=torch.float32, requires_grad=True)
+    for name, want in (("pm", 0.25), ("shift", 0.75)):
+        y = robot.signals[name].fn(s)
+        assert y.dtype == torch.float32 and y.shape == (1, 1) and float(y.detach()) == pytest.approx(want)
+        (g,) = torch.autograd.grad(y.sum(), s)
+        assert g.tolist() == [[1.0, 0.0]]
+    (tmp_path / "s.stl").write_text("task = F[0, 5] (pm >= 0.01)\nsafety = G[0, 5] (shift <= 3)\n")
+    monkeypatch.chdir(tmp_path)
+    res = CliRunner().invoke(app, ["train", "s.stl", "--robot", path.name, "--run", "run", *TINY])
+    assert res.exit_code == 0, res.output

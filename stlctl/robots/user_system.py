@@ -203,7 +203,8 @@ class UserSystem(System):
             dim = _probe_map(fn, len(ctx.state_names), lambda msg, name=name: fail(f"signal map {name!r}: {msg}"))
             if isinstance(entry, tuple) and entry[0] != dim:
                 raise fail(f"signal map {name!r} declares dim {entry[0]} but returns {dim} components")
-            out[name] = SignalMap(name, _maker(name, dim, _as_columns(fn)), f"{cls.label} signal map")
+            compute = None if _works_in_float32(fn, len(ctx.state_names), dim) else torch.float64
+            out[name] = SignalMap(name, _maker(name, dim, _as_columns(fn, compute)), f"{cls.label} signal map")
         return out
 
 
@@ -239,10 +240,24 @@ def _probe_map(fn: SignalFn, n: int, fail: Any) -> int:
     return dim
 
 
-def _as_columns(fn: SignalFn) -> SignalFn:
+def _works_in_float32(fn: SignalFn, n: int, dim: int) -> bool:
+    """Whether the map (which works on float64 states) also works on float32 ones, as policy training
+    evaluates it: a float64 constant in a matmul (``s @ torch.as_tensor(np_array)``) fails there."""
+    try:
+        y = fn(torch.zeros(2, 3, n, dtype=torch.float32, requires_grad=True))
+    except Exception:  # noqa: BLE001 - any failure: run the map in float64
+        return False
+    return isinstance(y, torch.Tensor) and y.requires_grad and tuple(y.shape) in ((2, 3, dim), (2, 3) if dim == 1
+                                                                                  else None)
+
+
+def _as_columns(fn: SignalFn, compute: torch.dtype | None = None) -> SignalFn:
+    """``fn`` with a ``(..., dim)`` result in the states' dtype; run on states cast to ``compute`` if given
+    (a map that works in float64 only; gradients flow through the casts)."""
     def cols(states: torch.Tensor) -> torch.Tensor:
-        y = fn(states)
-        return y.unsqueeze(-1) if y.shape == states.shape[:-1] else y
+        y = fn(states if compute is None else states.to(compute))
+        y = y.unsqueeze(-1) if y.shape == states.shape[:-1] else y
+        return y.to(states.dtype)  # float64 constants promote a float32 map's result (stacked with others later)
 
     return cols
 
