@@ -170,6 +170,14 @@ def _on_processes(jobs: list[tuple[str, Trial, str, dict[str, Any]]], workers: i
             done(futures[fut], res)
 
 
+def _check_out(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise SweepError(f"--out {out} is a file: give a folder for the sweep")
+    parent = next((p for p in out.parents if p.exists()), None)
+    if parent is not None and not parent.is_dir():
+        raise SweepError(f"cannot create the sweep folder {out}: {parent} is a file, not a folder")
+
+
 def run_sweep(out: Path, trials: list[Trial], robot: str, base: dict[str, Any] | None = None, *,
               backend: str = "ray", address: str | None = None, workers: int | None = None,
               on_result: Callable[[Trial, Result], None] | None = None) -> dict[str, Result]:
@@ -185,8 +193,12 @@ def run_sweep(out: Path, trials: list[Trial], robot: str, base: dict[str, Any] |
     # one trial = one core: evaluation in the trial's own process unless the settings say otherwise
     # (its numbers do not depend on the worker count)
     base = {"eval_workers": 1, **(base or {})}
+    _check_out(out)
     doc = open_manifest(out, robot, base, trials)
-    save_manifest(out, doc)
+    try:
+        save_manifest(out, doc)
+    except OSError as exc:  # /proc, a read-only or full disk: before any trial starts
+        raise SweepError(f"cannot create the sweep folder {out}: {exc.strerror or exc}") from None
     results: dict[str, Result] = {}
 
     def done(trial: Trial, res: Result) -> None:

@@ -1,0 +1,24 @@
+"""``stlctl sweep``: an --out it cannot use is one error line before any trial runs (was exit 70)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--out", "/proc/sw"], "cannot create the sweep folder /proc/sw"),    # FileNotFoundError: exit 70
+    (["--out", "f.txt"], "is a file: give a folder for the sweep"),           # NotADirectoryError: exit 70
+    (["--out", "f.txt/sub"], "f.txt is a file, not a folder"),                # exit 70
+])
+def test_a_sweep_that_cannot_run_is_refused_before_it_starts(tmp_path: Path, args: list[str], message: str) -> None:
+    (tmp_path / "f.txt").write_text("x")
+    cmd = [sys.executable, "-m", "stlctl", "sweep", "point_mass_reach", "--robot", "point_mass", "--seeds", "0",
+           "--backend", "local", *args]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert res.returncode == 1, res.stdout[-1000:] + res.stderr[-2000:]
+    assert message in res.stderr and "Traceback" not in res.stderr
+    assert not (tmp_path / "sw").exists()                                    # no manifest, no trial folder
