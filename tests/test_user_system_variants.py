@@ -203,3 +203,37 @@ def test_a_signal_map_with_float64_constants_trains(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     res = CliRunner().invoke(app, ["train", "s.stl", "--robot", path.name, "--run", "run", *TINY])
     assert res.exit_code == 0, res.output
+
+
+TORCH_GRAD = """
+import torch
+
+class TorchSim:
+    def __init__(self, robot):
+        self.dt, self.gain = robot.dt, torch.tensor(1.0, requires_grad=True)   # a learnable parameter
+        self.x = torch.zeros(2, dtype=torch.float64)
+    def reset(self, x0):
+        self.x = torch.as_tensor(x0, dtype=torch.float64)
+        return self.x
+    def step(self, u):
+        a = self.gain * float(u[0])
+        self.x = self.x + self.dt * torch.stack([self.x[1], a.to(torch.float64)])
+        return self.x
+"""
+COMPLEX = IN_PLACE.replace("        return self.x\n", "        return self.x + 0j\n")
+
+
+def test_a_torch_state_that_requires_grad_is_taken_by_value(tmp_path):
+    """A torch simulation returning its state tensor (requiring grad through a parameter): numpy refused
+    it with a RuntimeError the adapter did not catch (exit 70 while training)."""
+    robot = load_robot(write(tmp_path, TORCH_GRAD, "TorchSim"))
+    ep = run_episode(robot.make_system(), np.zeros(2), 3, _Push())
+    assert np.allclose(ep.states[:, 1], [0.0, 0.1, 0.2, 0.3])
+
+
+def test_a_complex_state_is_refused(tmp_path):
+    """``np.array(complex_array, dtype=float)`` drops the imaginary part without a word."""
+    from stlctl.robots.descriptor import DescriptorError
+
+    with pytest.raises(DescriptorError, match="complex"):
+        load_robot(write(tmp_path, COMPLEX, "DoubleIntegrator"))

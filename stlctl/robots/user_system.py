@@ -92,6 +92,10 @@ class UserSystem(System):
 
     def _state(self, value: Any, what: str) -> np.ndarray:
         try:  # a copy: a class that updates its state in place and returns it would make every state the last one
+            if isinstance(value, torch.Tensor):  # a torch simulation's state, maybe requiring grad: its values
+                value = value.detach().cpu().to(torch.complex128 if value.is_complex() else torch.float64).numpy()
+            if np.iscomplexobj(value):  # numpy would drop the imaginary part silently
+                raise TypeError("complex numbers")
             x = np.array(value, dtype=np.float64)
         except (TypeError, ValueError) as exc:
             raise UserSystemError(f"system {self.label}: {what} returned {type(value).__name__}, not an array of "
