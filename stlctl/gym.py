@@ -158,9 +158,9 @@ class STLEnv(_Base):
     @staticmethod
     def _vector(value: Any, names: tuple[str, ...], what: str) -> np.ndarray:
         """A state or an action from the caller: finite numbers, one per name (flattened)."""
-        try:
-            v = np.asarray(value, dtype=np.float64)
-        except (TypeError, ValueError):
+        try:  # a torch policy's action may still require grad: its values (as Controller.act takes a state)
+            v = np.asarray(value.detach().cpu() if isinstance(value, torch.Tensor) else value, dtype=np.float64)
+        except (TypeError, ValueError, RuntimeError):
             v = None
         if v is None or v.size != len(names) or not np.all(np.isfinite(v)):
             raise UserError(f"stlctl.gym: {what} must have {len(names)} entries ({', '.join(names)}), all finite "

@@ -237,3 +237,17 @@ def test_a_complex_state_is_refused(tmp_path):
 
     with pytest.raises(DescriptorError, match="complex"):
         load_robot(write(tmp_path, COMPLEX, "DoubleIntegrator"))
+
+
+def test_gym_takes_a_torch_action_that_requires_grad(tmp_path):
+    """An RL loop's ``env.step(policy(obs))`` with the policy's output still attached to its graph: a
+    RuntimeError from numpy (``Controller.act`` already took such a state)."""
+    pytest.importorskip("gymnasium")
+    import torch
+
+    import stlctl.gym
+
+    env = stlctl.gym.make("task = F[0, 3] (p >= 0)", write(tmp_path, IN_PLACE, "DoubleIntegrator"))
+    env.reset(options={"x0": torch.zeros(2, requires_grad=True)})
+    obs = env.step(torch.tensor([1.0], requires_grad=True) * 0.5)[0]
+    assert obs.tolist() == [0.0, pytest.approx(0.05)]
