@@ -65,3 +65,13 @@ def test_act_refuses_a_filter_argument_that_is_not_true_or_false(run_dir: Path, 
             "try:\n    c.act([-1.4, 0.1, 0.0, 0.0], filter=None)\nexcept TypeError as e:\n    print(e)\n")
     res = subprocess.run([sys.executable, "-c", code, str(out)], capture_output=True, text=True, timeout=120)
     assert "filter must be True or False" in res.stdout, res.stdout + res.stderr
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="needs /proc (a folder in which nothing can be created)")
+def test_an_out_folder_that_cannot_be_created_is_one_line(run_dir: Path) -> None:
+    # FileNotFoundError from mkdir (/proc/x) was a traceback, exit 70, in export and eval --out
+    for cmd in (["export", str(run_dir), "--out", "/proc/stlctl_x"],
+                ["eval", str(run_dir), "--episodes", "1", "--out", "/proc/stlctl_x"]):
+        res = subprocess.run([sys.executable, "-m", "stlctl", *cmd], capture_output=True, text=True, timeout=120)
+        assert res.returncode == 1 and "Traceback" not in res.stderr, res.stderr[-2000:]
+        assert "/proc/stlctl_x" in res.stderr and "cannot create" in res.stderr

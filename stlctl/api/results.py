@@ -61,7 +61,7 @@ def _make_out(out: Path) -> None:
         raise UserError(f"--out {out}: exists and is not a directory")
     try:
         out.mkdir(parents=True, exist_ok=True)
-    except (FileExistsError, NotADirectoryError, PermissionError) as exc:  # a full disk is the boundary's
+    except (FileExistsError, FileNotFoundError, NotADirectoryError, PermissionError) as exc:  # not a full disk
         raise UserError(f"--out {out}: cannot create it ({exc.strerror})") from None
 
 

@@ -220,7 +220,7 @@ def export_controller(ctrl: Any, out: str | Path, provenance: dict[str, Any] | N
         z.update(zf)
     try:
         out.mkdir(parents=True, exist_ok=True)
-    except (FileExistsError, NotADirectoryError, PermissionError) as exc:  # a file on the way, not a full disk
+    except (FileExistsError, FileNotFoundError, NotADirectoryError, PermissionError) as exc:  # not a full disk
         raise ExportError(f"cannot create {out}: {exc.strerror or exc}") from None
     np.savez(out / "controller.npz", **z)
     (out / "controller.json").write_text(strict_json(meta, indent=2) + "\n")
