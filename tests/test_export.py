@@ -85,6 +85,8 @@ def test_exported_controls_equal_the_package_without_torch(run_dir: Path, tmp_pa
     assert {RUNTIME, "_qp.py", "_polish.py", "controller.npz", "controller.json"} <= {p.name for p in out.iterdir()}
     meta = json.loads((out / "controller.json").read_text())
     assert meta["robot"] == "point_mass" and meta["cycle"] == 1 and meta["filter"]["R"] > 0
+    # cycle 1's filter predicts with the mean of its ensemble (cbf.ensemble = 5): all of it is exported
+    assert len(meta["model"]["ensemble"]) == 5
     states = _bench_states(10, "point_mass", 3)  # 10 runs of 20 states
     assert states.shape[:2] == (10, 20)
     np.save(tmp_path / "states.npy", states)

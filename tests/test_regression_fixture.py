@@ -39,7 +39,10 @@ SETTINGS = {"n_init_runs": 12, "runs_per_cycle": 4, "eval_episodes": 8, "eval_wo
             "explore.amplitude": 0.6, "explore.correlation": 0.5, "explore.target_survival": 0.5,
             "model.hidden": "[32, 32]", "model.max_epochs": 30, "policy.layers": 1, "policy.width": 16,
             "improve.n_rollouts": 16, "improve.max_iterations": 30, "improve.min_iterations": 2,
-            "improve.val_size": 16, "improve.val_every": 4}
+            "improve.val_size": 16, "improve.val_every": 4,
+            # the paper's single model in the filter: the behaviour the fixture pinned (cbf.ensemble
+            # came later; tests/test_filter_ensemble.py covers it)
+            "cbf.ensemble": 1}
 SEED, CYCLES = 5, 2
 TIMING = ("_ms", "seconds", "time", "ms_")  # wall-clock numbers: never reproducible
 

@@ -130,21 +130,34 @@ class Policy(_PolicySteps):
 
 
 class Model(_ModelSteps):
-    def __init__(self, z: dict[str, np.ndarray], meta: dict[str, Any]) -> None:
-        p = meta["model"]
+    def __init__(self, z: dict[str, np.ndarray], p: dict[str, Any], pre: str = "model.") -> None:
         self.n, self.m, self.n_z, self.keep, self.width = p["n"], p["m"], p["n_z"], p["keep"], p["width"]
         for net in ("f", "g"):
-            hidden = [(z[f"model.{net}.W.{i}"], z[f"model.{net}.b.{i}"]) for i in range(p[f"{net}_layers"])]
+            hidden = [(z[f"{pre}{net}.W.{i}"], z[f"{pre}{net}.b.{i}"]) for i in range(p[f"{net}_layers"])]
             setattr(self, f"{net}_hidden", hidden)
-            setattr(self, f"{net}_out", (z[f"model.{net}.Wo"], z[f"model.{net}.bo"]))
+            setattr(self, f"{net}_out", (z[f"{pre}{net}.Wo"], z[f"{pre}{net}.bo"]))
         for k in ("x_mean", "x_std", "d_mean", "d_std", "u_scale", "cuts", "pairs"):
-            setattr(self, k, z[f"model.{k}"])
+            setattr(self, k, z[f"{pre}{k}"])
         self.rng = np.random.default_rng(0)
         self._x = None
 
 
+class Ensemble(_EnsembleSteps):
+    """The mean of several models (a run's first cycles: ``cbf.ensemble``)."""
+
+    def __init__(self, members: list[Model]) -> None:
+        self.members, self.n, self.m, self.n_z = members, members[0].n, members[0].m, members[0].n_z
+
+
+def _model(z: dict[str, np.ndarray], meta: dict[str, Any]) -> Model | Ensemble:
+    p = meta["model"]
+    if "ensemble" in p:
+        return Ensemble([Model(z, q, f"model.{i}.") for i, q in enumerate(p["ensemble"])])
+    return Model(z, p)
+
+
 class Filter(_FilterSteps):
-    def __init__(self, z: dict[str, np.ndarray], meta: dict[str, Any], model: Model) -> None:
+    def __init__(self, z: dict[str, np.ndarray], meta: dict[str, Any], model: Model | Ensemble) -> None:
         f = meta["filter"]
         settings = dict(f["clarabel"])
         self.cfg = SimpleNamespace(**{**f["cfg"], "backend": "clarabel"}, clarabel_settings=lambda: dict(settings))
@@ -172,7 +185,7 @@ class Controller:
             z = {k: data[k] for k in data.files}
         self.n_state, self.n_control = self.meta["n_state"], self.meta["n_control"]
         self.policy = Policy(z, self.meta)
-        self.filter = Filter(z, self.meta, Model(z, self.meta)) if self.meta.get("filter") else None
+        self.filter = Filter(z, self.meta, _model(z, self.meta)) if self.meta.get("filter") else None
         self.t, self.last_info = 0, {}
 
     @classmethod

@@ -46,12 +46,13 @@ def _methods(cls: type) -> list[str]:
 
 def _steps() -> str:
     """The ``_PolicySteps``, ``_ModelSteps``, ``_FilterSteps`` classes from the package's sources."""
-    from stlctl.learn.fastmodel import NumpyModel
+    from stlctl.learn.fastmodel import EnsembleNumpyModel, NumpyModel
     from stlctl.learn.policy import FastPolicy
     from stlctl.safety import cbf
 
     parts = [f"MODIFIED_TOL = {cbf.MODIFIED_TOL!r}\nPRUNE_MIN_ROWS = {getattr(cbf, 'PRUNE_MIN_ROWS', 10**9)!r}\n"]
-    for name, cls in (("_PolicySteps", FastPolicy), ("_ModelSteps", NumpyModel), ("_FilterSteps", cbf.CBFFilter)):
+    for name, cls in (("_PolicySteps", FastPolicy), ("_ModelSteps", NumpyModel), ("_EnsembleSteps", EnsembleNumpyModel),
+                      ("_FilterSteps", cbf.CBFFilter)):
         body = [inspect.getsource(getattr(cls, m)) for m in _methods(cls)]
         parts.append(f"class {name}:\n    \"\"\"Copied from {cls.__module__}.{cls.__qualname__}.\"\"\"\n\n"
                      + "\n".join(body))
@@ -161,17 +162,17 @@ def _policy_arrays(fast: Any) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     return z, {"n": fast.n, "m": fast.m, "layers": fast.layers, "H": fast.H, "dtype": str(fast.W[0].dtype)}
 
 
-def _model_arrays(snap: Any) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+def _model_arrays(snap: Any, pre: str = "model.") -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     z: dict[str, np.ndarray] = {}
     meta = {"n": snap.n, "m": snap.m, "n_z": snap.n_z, "keep": snap.keep, "width": int(snap.width)}
     for net in ("f", "g"):
         hidden, (Wo, bo) = getattr(snap, f"{net}_hidden"), getattr(snap, f"{net}_out")
         for i, (W, b) in enumerate(hidden):
-            z[f"model.{net}.W.{i}"], z[f"model.{net}.b.{i}"] = W, b
-        z[f"model.{net}.Wo"], z[f"model.{net}.bo"] = Wo, bo
+            z[f"{pre}{net}.W.{i}"], z[f"{pre}{net}.b.{i}"] = W, b
+        z[f"{pre}{net}.Wo"], z[f"{pre}{net}.bo"] = Wo, bo
         meta[f"{net}_layers"] = len(hidden)
     for k in ("x_mean", "x_std", "d_mean", "d_std", "u_scale", "cuts", "pairs"):
-        z[f"model.{k}"] = np.asarray(getattr(snap, k))
+        z[f"{pre}{k}"] = np.asarray(getattr(snap, k))
     return z, meta
 
 
@@ -212,9 +213,19 @@ def export_controller(ctrl: Any, out: str | Path, provenance: dict[str, Any] | N
                             **(provenance or {})}
     if ctrl.filter is not None:
         snap = getattr(ctrl.filter.dynamics, "__self__", None)
-        if snap is None or not hasattr(snap, "f_hidden"):
-            raise ExportError("the filter's model is not the numpy snapshot (cbf.backend / fast path off?)")
-        zm, meta["model"] = _model_arrays(snap)
+        members = getattr(snap, "members", None)  # the first cycles' ensemble (stlctl.loop.ensemble)
+        for one in members or [snap]:
+            if one is None or not hasattr(one, "f_hidden"):
+                raise ExportError("the filter's model is not the numpy snapshot (cbf.backend / fast path off?)")
+        if members:
+            zm, metas = {}, []
+            for i, one in enumerate(members):
+                zi, mi = _model_arrays(one, f"model.{i}.")
+                zm.update(zi)
+                metas.append(mi)
+            meta["model"] = {"ensemble": metas}
+        else:
+            zm, meta["model"] = _model_arrays(snap)
         zf, meta["filter"] = _filter_arrays(ctrl.filter, robot)
         z.update(zm)
         z.update(zf)

@@ -108,3 +108,34 @@ class NumpyModel:
             if not np.allclose(a, b, rtol=1e-4, atol=1e-5 * (1.0 + np.abs(b).max())):
                 raise ValueError(f"numpy snapshot disagrees with model.fg on {name} "
                                  f"(max diff {np.abs(a - b).max():.3g}): has DynamicsModel changed?")
+
+
+class EnsembleNumpyModel:
+    """The filter's model as the mean of several fitted models: ``dynamics(x) -> (mean F_i, mean G_i)``
+    and ``covariance(x, u) -> mean Sigma_i`` (each member's dropout covariance at ``x``, ``u``).
+
+    Averaging K models fitted to bootstrap resamples of the data removes most of one fit's luck: on
+    Baxter's first data the one-step barrier error of single fits spread over 0.050-0.079 (RMS, on the
+    first policy's runs), and the seed whose filter failed had drawn a 0.071 one. The covariance is the
+    members' *within*-model one, not the spread between their means: on the same runs, adding that
+    spread widened the margins and made the filter's corrections, and the arm's failures, larger.
+    """
+
+    def __init__(self, models, n_z: int = 20, seed: int = 0) -> None:
+        if not models:
+            raise ValueError("an ensemble needs at least one model")
+        self.members = [NumpyModel(m, n_z=n_z, seed=seed) for m in models]
+        self.n, self.m, self.n_z = self.members[0].n, self.members[0].m, n_z
+        self.reseed(seed)
+
+    def reseed(self, seed: int) -> None:
+        """Restart every member's mask stream, each from its own child of ``seed``."""
+        for i, member in enumerate(self.members):
+            member.reseed(int(np.random.SeedSequence([int(seed), i]).generate_state(1)[0]))
+
+    def dynamics(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        parts = [member.dynamics(x) for member in self.members]
+        return np.mean([F for F, _ in parts], 0), np.mean([G for _, G in parts], 0)
+
+    def covariance(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        return np.mean([member.covariance(x, u) for member in self.members], 0)

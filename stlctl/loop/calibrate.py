@@ -41,7 +41,7 @@ def calibrate(ctx: RunContext, k: int, data: RunData) -> None:
     runs = [(r.states, r.controls) for r in data.of("collect", k - 1) if len(r.controls)]
     if not runs or not ctx.spec.barriers:
         return
-    filt = cycle_filter(ctx, ctx.load_model(k - 1), k)  # its lambdas play no part in the scores
+    filt = cycle_filter(ctx, ctx.load_model(k - 1), k, model_cycle=k - 1)  # its lambdas play no part in the scores
     scores = normalised_scores(filt, runs)
     lam = row_lambdas(scores, cbf.lam, cbf.calibrate_delta)
     with warnings.catch_warnings():  # a row without any finite score (never active) gives NaN, as meant

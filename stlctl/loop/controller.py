@@ -19,7 +19,9 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
+from stlctl.learn.fastmodel import EnsembleNumpyModel
 from stlctl.learn.policy import FastPolicy, LSTMPolicy
+from stlctl.loop.ensemble import load_members
 from stlctl.loop.episode import Nominal
 from stlctl.runs import RunDirError, read_json
 from stlctl.safety import CBFFilter
@@ -110,10 +112,20 @@ class SafeController:
         return u
 
 
-def cycle_filter(ctx: RunContext, model: DynamicsModel, k: int) -> CBFFilter:
+def cycle_filter(ctx: RunContext, model: DynamicsModel, k: int, model_cycle: int | None = None) -> CBFFilter:
     """The CBF filter on ``model`` with moment-matched uncertainty; from cycle 2 on, each row's
-    lambda comes from ``cycles/k/calibration.json`` (:mod:`stlctl.loop.calibrate`)."""
-    filt = CBFFilter.from_model(ctx.spec.barriers, ctx.robot, model, ctx.cfg.cbf)
+    lambda comes from ``cycles/k/calibration.json`` (:mod:`stlctl.loop.calibrate`).
+
+    When cycle ``k`` has an ensemble (``cycles/k/ensemble.json``, :mod:`stlctl.loop.ensemble`) and
+    ``model`` is cycle ``k``'s own (``model_cycle`` None or ``k``), the filter predicts with the
+    ensemble's mean instead. The calibration of cycle ``k`` scores model ``k - 1`` alone
+    (``model_cycle = k - 1``), as it always has."""
+    members = load_members(ctx, k) if model_cycle is None or model_cycle == k else None
+    if members is None:
+        filt = CBFFilter.from_model(ctx.spec.barriers, ctx.robot, model, ctx.cfg.cbf)
+    else:  # the first cycles: the mean of the cycle's ensemble (stlctl.loop.ensemble)
+        snap = EnsembleNumpyModel(members, n_z=ctx.cfg.cbf.n_z)
+        filt = CBFFilter(ctx.spec.barriers, ctx.robot, snap.dynamics, snap.covariance, ctx.cfg.cbf)
     lam = calibrated_lambdas(ctx, k)
     if lam is not None:
         filt.set_row_lambdas(lam)

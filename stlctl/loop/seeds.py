@@ -20,6 +20,7 @@ MODE_IDS = {"cbf": 0, "no_cbf": 1}  # evaluation modes
 SALT_COLLECT_FILTER = 1  # a collection run's filter masks, next to its initial state
 SALT_START_POOL = 7  # the policy step's pool of initial states, next to its rollout stream
 SALT_HELD_OUT = 11  # a data run's held-out transitions
+SALT_ENSEMBLE = 13  # a filter ensemble member's bootstrap and training, next to the model step
 
 
 def _int(key: list[int]) -> int:
@@ -71,6 +72,11 @@ class Seeds:
         alone, so a transition never changes sides as the data grow."""
         return np.random.default_rng([int(self.seed), PHASE_IDS.get(phase, 2), int(cycle), int(index),
                                       SALT_HELD_OUT])
+
+    def ensemble_member(self, cycle: int, index: int) -> tuple[np.random.Generator, int]:
+        """Bootstrap draw and training seed of member ``index`` of the filter's ensemble in ``cycle``."""
+        key = [*self.key(cycle, "model"), SALT_ENSEMBLE, int(index)]
+        return np.random.default_rng(key), _int([*key, 1])
 
     def policy_rollouts(self, cycle: int) -> np.random.Generator:
         """Initial-state draws of policy improvement in ``cycle``."""

@@ -28,6 +28,7 @@ from stlctl.atomic import atomic_write_text, strict_json
 from stlctl.learn import checkpoint
 from stlctl.learn.improve import improve_policy, pool_sampler
 from stlctl.learn.model import ModelDivergedError, Transitions, train_model
+from stlctl.loop import ensemble
 from stlctl.loop.calibrate import OwnRunScores, calibrate, finite, prior_lambdas, recalibrate
 from stlctl.loop.collection import record as record_collection
 from stlctl.loop.context import RunContext
@@ -101,6 +102,9 @@ def train_model_step(ctx: RunContext, k: int) -> dict[str, Any]:
                                     "resume.") from None
     model.cpu()
     checkpoint.save(model, ctx.run.cycle(k).model, {"cycle": k, "transitions": len(trans)})
+    if ensemble.wanted(ctx, k):
+        fit_members = ctx.tick(f"cycle {k}: filter ensemble ({ctx.cfg.cbf.ensemble} models)", ctx.cfg.cbf.ensemble)
+        ensemble.fit_members(ctx, k, data, lambda: fit_members(1))
     calibrate(ctx, k, data)
     flat = _scalars(stats)
     ctx.run.log("model", cycle=k, transitions=len(trans), **flat)

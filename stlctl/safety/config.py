@@ -70,6 +70,14 @@ class CBFConfig:
     calibrate_delta: float = setting(0.01, "miss rate of that quantile: lambda_j is exceeded by at most this share of "
                                       "fresh one-step errors (split conformal)",
                                             between(0.0, 1.0, open_lo=True, open_hi=True))
+    ensemble: int = setting(5, "in cycles 1..ensemble_cycles the filter predicts with the mean of this many models, "
+                            "each fitted to a bootstrap resample of the runs (the policy still trains through "
+                            "the one model of the paper); each member's own dropout gives the covariance. "
+                            "1 = off: the paper's single model", at_least(1))
+    ensemble_cycles: int = setting(1, "cycles whose filter uses the ensemble; the first model is the one that "
+                                   "knows least (Baxter seed 1, cycle 1: 32% success / 5% unsafe with one "
+                                   "model, 66% / 0% with the mean of 5). Each such cycle fits `ensemble` more "
+                                   "models", at_least(0))
     backend: str = setting("clarabel", "'clarabel': canonical matrices built once, Clarabel's own API with data "
                                   "updates (fast path); 'cvxpy': the same problem through cvxpy Parameters",
                            one_of(*BACKENDS))
