@@ -101,3 +101,13 @@ def test_gym_make_takes_the_public_spec_and_misuse_is_a_user_error() -> None:
         env.step([0.0, 0.0])
     with pytest.raises(RuntimeError, match="the episode is over"):  # still a RuntimeError too
         env.step([0.0, 0.0])
+
+
+def test_signals_with_a_robot_must_agree_with_the_robots_own() -> None:
+    # signals= replaced the robot's dims: robustness of the robot's states then failed with KeyError 'q'
+    # or the engine's ValueError "(B, T+1, 3), got (1, 3, 2)"
+    for sig in ({"q": 1}, {"p": 3}):
+        with pytest.raises(stlctl.SignalShapeError, match="does not match robot point_mass"):
+            stlctl.load_spec("task = F[0, 1] (p.x >= 1)", robot="point_mass", signals=sig)
+    spec = stlctl.load_spec("task = F[0, 1] (p.x >= 1)", robot="point_mass", signals={"p": 2})
+    assert spec.robustness(np.zeros((3, 4))) == -1.0

@@ -244,9 +244,14 @@ def load_spec(path_or_text: str | Path, robot: Any = None, dt: float | None = No
         from stlctl.spec.terms import OpenSignals
 
         signals = OpenSignals(signals)
-    if rob is not None:
-        signals = rob.signal_dims() if signals is None else signals
-        dt = rob.dt if dt is None else dt
+    if rob is not None:  # the robot's signals come from its states: signals= may only agree with them
+        own = rob.signal_dims()
+        clash = {k: v for k, v in (signals or {}).items() if own.get(k) != v}
+        if clash:
+            raise SignalShapeError(f"load_spec: signals={clash} does not match robot {rob.name}, whose signals "
+                                   f"are its own ({', '.join(f'{k} ({d})' for k, d in own.items())}); give "
+                                   "signals= without a robot")
+        signals, dt = own, rob.dt if dt is None else dt
     if isinstance(path_or_text, str) and _looks_like_text(path_or_text):
         text, name = path_or_text, "<spec>"
     else:
