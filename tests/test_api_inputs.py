@@ -111,3 +111,9 @@ def test_signals_with_a_robot_must_agree_with_the_robots_own() -> None:
             stlctl.load_spec("task = F[0, 1] (p.x >= 1)", robot="point_mass", signals=sig)
     spec = stlctl.load_spec("task = F[0, 1] (p.x >= 1)", robot="point_mass", signals={"p": 2})
     assert spec.robustness(np.zeros((3, 4))) == -1.0
+
+
+def test_a_dict_with_keys_that_are_not_names_is_a_signal_error() -> None:
+    spec = stlctl.load_spec("task = F[0, 2] (x >= 1)")
+    with pytest.raises(stlctl.SignalShapeError, match=r"missing signal\(s\) x \(given: 1\)"):  # was TypeError in join
+        spec.robustness({1: np.zeros(3)})

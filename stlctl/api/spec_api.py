@@ -164,7 +164,8 @@ class Spec:
                                        "pass a dict name -> array")
         missing = [n for n in dims if n not in signals]
         if missing:
-            raise SignalShapeError(f"missing signal(s) {', '.join(missing)} (given: {', '.join(signals) or 'none'})")
+            given = ", ".join(map(str, signals)) or "none"  # keys need not be str (a user's {1: x})
+            raise SignalShapeError(f"missing signal(s) {', '.join(missing)} (given: {given})")
         kinds = {isinstance(signals[n], torch.Tensor) for n in dims}
         if len(kinds) > 1:
             raise SignalShapeError("signals mix numpy arrays and torch tensors: give one kind")
