@@ -112,3 +112,9 @@ def test_a_relative_urdf_written_over_two_lines_trains(tmp_path, form, monkeypat
     monkeypatch.chdir(tmp_path)
     res = CliRunner().invoke(app, ["eval", "work/run", "--episodes", "1", "--json"])
     assert res.exit_code == 0, res.output
+
+
+def test_a_xacro_expression_says_so(tmp_path):
+    """pybullet_data's husky.urdf has ``xyz="$(optenv HUSKY_IMU_XYZ 0.19 0 0.149)"``: a file for xacro."""
+    with pytest.raises(DescriptorError, match=r"imu_joint.*xyz.*expand the file with xacro"):
+        load_robot(_descriptor(tmp_path, "pybullet_data:husky/husky.urdf", n=4, link="base_link"))

@@ -38,7 +38,9 @@ def floats(text: str | None, default: str, n: int, where: str) -> np.ndarray:
     try:
         vals = np.array([atof(v) for v in (text if text is not None else default).split()])
     except ValueError:
-        raise UrdfError(f"{where}: expected {n} numbers, got {text!r}") from None
+        xacro = text is not None and ("$(" in text or "${" in text)  # pybullet_data's husky.urdf has $(optenv ...)
+        raise UrdfError(f"{where}: expected {n} numbers, got {text!r}"
+                        + (" (a xacro expression: expand the file with xacro first)" if xacro else "")) from None
     if vals.shape != (n,) or not np.all(np.isfinite(vals)):
         raise UrdfError(f"{where}: expected {n} finite numbers, got {text!r}")
     return vals
