@@ -120,12 +120,11 @@ def report_doc(run_dirs: list[Path]) -> list[dict[str, Any]]:
     """``stlctl report --json``: per run its seed, every cycle's evaluation, the safety of its collected
     system runs (``collection``, as in ``stlctl eval --json``) and the wall time per phase."""
     from stlctl.loop.collection import collection_json, collection_rows
-    from stlctl.loop.report import cycle_rows
-    from stlctl.runs import RunDir
+    from stlctl.loop.report import cycle_rows, open_results
 
     out = []
     for path in run_dirs:
-        run = RunDir.open(path)
+        run = open_results(path)
         secs: dict[str, float] = {}
         for m in run.metrics():
             if m.get("event") == "step":

@@ -154,10 +154,9 @@ def report_text(run_dirs: list[Path]) -> str:
     """Per-cycle Markdown tables of runs (evaluation; safety of the collected system runs), their wall
     time per phase, and (several runs) the spread."""
     from stlctl.loop.collection import collection_markdown, collection_rows, collection_spread_markdown
-    from stlctl.loop.report import cycle_rows, phase_line, spread_markdown, table_markdown
-    from stlctl.runs import RunDir
+    from stlctl.loop.report import cycle_rows, open_results, phase_line, spread_markdown, table_markdown
 
-    opened = [RunDir.open(r) for r in run_dirs]
+    opened = [open_results(r) for r in run_dirs]
     parts, all_rows, all_collected = [], [], []
     for run in opened:
         rows, collected = cycle_rows(run), collection_rows(run)

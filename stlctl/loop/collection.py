@@ -103,8 +103,8 @@ def record(ctx: RunContext, cycle: int) -> CollectionStats:
 
 
 def _collected_cycles(run: RunDir) -> list[int]:
-    """Cycles whose init / collect step is done, by ``state.json``."""
-    done = run.state()["done"]
+    """Cycles whose init / collect step is done, by ``state.json`` (none in a results-only copy)."""
+    done = run.state()["done"] if (run.path / "state.json").exists() else []
     return sorted(int(s.split(":")[1]) for s in done if s.split(":")[0] in ("init", "collect"))
 
 
