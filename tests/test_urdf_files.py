@@ -118,3 +118,20 @@ def test_a_xacro_expression_says_so(tmp_path):
     """pybullet_data's husky.urdf has ``xyz="$(optenv HUSKY_IMU_XYZ 0.19 0 0.149)"``: a file for xacro."""
     with pytest.raises(DescriptorError, match=r"imu_joint.*xyz.*expand the file with xacro"):
         load_robot(_descriptor(tmp_path, "pybullet_data:husky/husky.urdf", n=4, link="base_link"))
+
+
+def test_microtaur_with_four_numbers_for_an_rpy(tmp_path):
+    """pybullet_data's microtaur.urdf gives ``rpy="-3.14159 1.57079 0 0"``: PyBullet reads the first three;
+    stlctl refused the file. Every link's frame must agree with PyBullet's."""
+    rel = "quadruped/microtaur/microtaur.urdf"
+    robot = load_robot(_descriptor(tmp_path, f"pybullet_data:{rel}", n=12, link="base_chassis_link"))
+    system = robot.make_system()
+    try:
+        q = np.random.default_rng(0).uniform(-1.0, 1.0, 12)
+        system.reset(np.concatenate([q, np.zeros(12)]))
+        kin = robot.extra["kinematics"]
+        worst = max(np.abs(system.link_pose_sim(link)[0] - kin.link_pose(torch.as_tensor(q), link)[0].numpy()).max()
+                    for link in system.links)
+        assert worst < 1e-6
+    finally:
+        system.close()

@@ -34,9 +34,10 @@ def atof(text: str) -> float:
 
 
 def floats(text: str | None, default: str, n: int, where: str) -> np.ndarray:
-    """``n`` finite numbers separated by blanks (``default`` when the attribute is absent)."""
+    """``n`` finite numbers separated by blanks (``default`` when the attribute is absent); PyBullet reads
+    the first ``n`` of more (pybullet_data's microtaur.urdf has ``rpy="-3.14159 1.57079 0 0"``), so do we."""
     try:
-        vals = np.array([atof(v) for v in (text if text is not None else default).split()])
+        vals = np.array([atof(v) for v in (text if text is not None else default).split()[:n]])
     except ValueError:
         xacro = text is not None and ("$(" in text or "${" in text)  # pybullet_data's husky.urdf has $(optenv ...)
         raise UrdfError(f"{where}: expected {n} numbers, got {text!r}"
