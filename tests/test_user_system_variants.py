@@ -251,3 +251,27 @@ def test_gym_takes_a_torch_action_that_requires_grad(tmp_path):
     env.reset(options={"x0": torch.zeros(2, requires_grad=True)})
     obs = env.step(torch.tensor([1.0], requires_grad=True) * 0.5)[0]
     assert obs.tolist() == [0.0, pytest.approx(0.05)]
+
+
+KEYS = IN_PLACE.replace("class DoubleIntegrator:\n", '''class DoubleIntegrator:
+    descriptor_keys = ("mass",)
+
+    @classmethod
+    def validate_extra(cls, ctx):
+        return {"mass": float(ctx.extra.get("mass", 1.0))}
+''')
+
+
+def test_a_user_class_with_its_own_top_level_keys(tmp_path):
+    """``descriptor_keys`` + ``validate_extra``: the value is in ``robot.extra``; a value the user's code
+    cannot convert was a ValueError traceback (exit 70), now an error on ``system`` naming the line."""
+    from stlctl.robots.descriptor import DescriptorError
+
+    path = write(tmp_path, KEYS, "DoubleIntegrator")
+    path.write_text(path.read_text() + "mass: 2.5\n")
+    assert load_robot(path).extra == {"mass": 2.5}
+    path.write_text(path.read_text().replace("mass: 2.5", "mass: heavy"))
+    with pytest.raises(DescriptorError) as info:
+        load_robot(path)
+    assert "system:" in str(info.value) and "validate_extra failed: ValueError" in str(info.value)
+    assert f"{path.stem}.py:" in str(info.value)

@@ -63,8 +63,24 @@ def wrap(user_cls: type, label: str) -> type[System]:
     attrs: dict[str, Any] = {"user_cls": user_cls, "label": label,
                              "descriptor_keys": tuple(getattr(user_cls, "descriptor_keys", ()))}
     if hasattr(user_cls, "validate_extra"):  # the user's own top-level keys (see descriptor.py)
-        attrs["validate_extra"] = user_cls.validate_extra
+        attrs["validate_extra"] = staticmethod(_checked_validate_extra(user_cls.validate_extra, label))
     return type(f"UserSystem[{user_cls.__name__}]", (UserSystem,), attrs)
+
+
+def _checked_validate_extra(fn: Callable[[Any], Any], label: str) -> Callable[[Any], Any]:
+    """The user's ``validate_extra(ctx)``: its DescriptorErrors pass through; anything else it raises (a
+    ValueError from ``float(ctx.extra["mass"])``) is an error on ``system`` saying where, as for
+    ``check_descriptor``, not a traceback."""
+    def validate(ctx: Any) -> Any:
+        try:
+            with to_stderr():
+                return fn(ctx)
+        except UserError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - a bug or an unchecked value in the user's code
+            raise DescriptorError(ctx.path, "system", f"{label}: validate_extra failed: {describe(exc)}") from None
+
+    return validate
 
 
 class UserSystem(System):
