@@ -275,3 +275,11 @@ def test_a_user_class_with_its_own_top_level_keys(tmp_path):
         load_robot(path)
     assert "system:" in str(info.value) and "validate_extra failed: ValueError" in str(info.value)
     assert f"{path.stem}.py:" in str(info.value)
+
+
+def test_descriptor_keys_given_as_one_text(tmp_path):
+    """``descriptor_keys = ("mass")`` is the text "mass": its letters were the known keys."""
+    source = KEYS.replace('descriptor_keys = ("mass",)', 'descriptor_keys = ("mass")')
+    path = write(tmp_path, source, "DoubleIntegrator")
+    path.write_text(path.read_text() + "mass: 2.5\n")
+    assert load_robot(path).extra == {"mass": 2.5}

@@ -60,8 +60,9 @@ def to_stderr() -> contextlib.AbstractContextManager[Any]:
 
 def wrap(user_cls: type, label: str) -> type[System]:
     """A ``System`` subclass driving ``user_cls`` (``label`` names it in messages)."""
-    attrs: dict[str, Any] = {"user_cls": user_cls, "label": label,
-                             "descriptor_keys": tuple(getattr(user_cls, "descriptor_keys", ()))}
+    keys = getattr(user_cls, "descriptor_keys", ())
+    keys = (keys,) if isinstance(keys, str) else keys  # ("mass") is a text, not a tuple: the key, not m, a, s
+    attrs: dict[str, Any] = {"user_cls": user_cls, "label": label, "descriptor_keys": tuple(keys)}
     if hasattr(user_cls, "validate_extra"):  # the user's own top-level keys (see descriptor.py)
         attrs["validate_extra"] = staticmethod(_checked_validate_extra(user_cls.validate_extra, label))
     return type(f"UserSystem[{user_cls.__name__}]", (UserSystem,), attrs)
