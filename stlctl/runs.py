@@ -182,7 +182,6 @@ class RunDir:
     @classmethod
     def open(cls, path: Path) -> RunDir:
         from stlctl.runlock import refuse_symlinks
-
         path = Path(path)
         if not path.is_dir():
             raise RunDirError(f"no run directory at {path}")
@@ -190,12 +189,14 @@ class RunDir:
         for name in ("config.yaml", "spec.stl", "robot.yaml", "state.json"):
             if not (path / name).exists():
                 raise RunDirError(f"{path} is incomplete: {name} is missing (not a stlctl run directory?)")
-        run = cls(path)
-        version = run.config().get("format_version")
-        if version != FORMAT_VERSION:
-            raise RunDirError(f"{path} was written by run-directory format {version}; this stlctl reads "
-                              f"format {FORMAT_VERSION}")
-        return run
+        return cls(path).of_this_format()
+
+    def of_this_format(self) -> RunDir:
+        """``self``, if its ``config.yaml`` names the run-directory format this stlctl reads."""
+        if (version := self.config().get("format_version")) == FORMAT_VERSION:
+            return self
+        raise RunDirError(f"{self.path} was written by run-directory format {version}; this stlctl reads format "
+                          f"{FORMAT_VERSION}")
 
     # ------------------------------------------------------------ metadata
     def config(self) -> dict[str, Any]:

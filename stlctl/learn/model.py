@@ -53,6 +53,9 @@ class Transitions:
     def __len__(self) -> int:
         return int(self.X.shape[0])
 
+    def to(self, device: str | torch.device) -> Transitions:
+        return Transitions(self.X.to(device), self.U.to(device), self.Xn.to(device))
+
 
 def train_model(model: DynamicsModel, data: Transitions, cfg: ModelConfig,
                 progress: Callable[[int, float, float], None] | None = None, *,

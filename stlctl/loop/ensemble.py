@@ -19,14 +19,13 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import numpy as np
 import torch
 
 from stlctl.atomic import atomic_write_text
 from stlctl.learn import checkpoint
 from stlctl.learn.checkpoint import CheckpointError
 from stlctl.learn.dynamics import DynamicsModel
-from stlctl.learn.model import Transitions, train_model
+from stlctl.learn.model import train_model
 from stlctl.runs import RunDirError
 
 if TYPE_CHECKING:
@@ -42,14 +41,6 @@ def wanted(ctx: RunContext, k: int) -> bool:
     return cbf.ensemble > 1 and k <= cbf.ensemble_cycles and bool(ctx.spec.barriers)
 
 
-def _bootstrap(runs: list, rng: np.random.Generator) -> Transitions:
-    pick = rng.integers(0, len(runs), len(runs))
-    f = torch.float32
-    return Transitions(torch.as_tensor(np.concatenate([runs[j].states[:-1] for j in pick]), dtype=f),
-                       torch.as_tensor(np.concatenate([runs[j].controls for j in pick]), dtype=f),
-                       torch.as_tensor(np.concatenate([runs[j].states[1:] for j in pick]), dtype=f))
-
-
 def fit_members(ctx: RunContext, k: int, data: RunData,
                 progress: Callable[[], None] | None = None) -> list[Path]:
     """Fit and save cycle ``k``'s members, then its manifest; returns the member files."""
@@ -58,10 +49,9 @@ def fit_members(ctx: RunContext, k: int, data: RunData,
     paths = []
     for i in range(cfg.cbf.ensemble):
         rng, seed = ctx.seeds.ensemble_member(k, i)
-        trans = _bootstrap(runs, rng)
+        trans = data.transitions([runs[j] for j in rng.integers(0, len(runs), len(runs))]).to(cfg.device)
         torch.manual_seed(seed)  # the member's initial weights
         model = ctx.new_model().to(cfg.device)
-        trans = Transitions(trans.X.to(cfg.device), trans.U.to(cfg.device), trans.Xn.to(cfg.device))
         train_model(model, trans, cfg.model, generator=torch.Generator(device=cfg.device).manual_seed(seed))
         model.cpu()
         path = cycle.path / f"ensemble-{i}.pt"

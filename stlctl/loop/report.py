@@ -17,19 +17,12 @@ HEADER = ("| cycle | w/ CBF success | w/ CBF unsafe | w/ CBF mean rho | w/o CBF 
 def open_results(path: Path) -> RunDir:
     """A run directory to report on: a whole run, or a results-only copy (``docs/runs/*``: config.yaml,
     metrics.jsonl, report.md and the cycles' eval.json, without spec, descriptor, state and data)."""
-    from stlctl.runs import FORMAT_VERSION, RunDirError
-
     path = Path(path)
     results_only = (path.is_dir() and (path / "config.yaml").is_file() and (path / "cycles").is_dir()
                     and not (path / "spec.stl").exists() and not (path / "state.json").exists())
     if not results_only:
         return RunDir.open(path)
-    run = RunDir(path)
-    version = run.config().get("format_version")
-    if version != FORMAT_VERSION:
-        raise RunDirError(f"{path} was written by run-directory format {version}; this stlctl reads "
-                          f"format {FORMAT_VERSION}")
-    return run
+    return RunDir(path).of_this_format()
 
 
 def cycle_rows(run: RunDir) -> list[CycleEval]:

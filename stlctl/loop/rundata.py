@@ -103,9 +103,10 @@ class RunData:
     def n_transitions(self) -> int:
         return int(sum(len(r.controls) for r in self.runs))
 
-    def transitions(self) -> Transitions:
-        """Every transition ``(x_t, u_t, x_{t+1})`` of every run, as float32 tensors."""
-        runs = [r for r in self.runs if len(r.controls)]
+    def transitions(self, runs: list | None = None) -> Transitions:
+        """Every transition ``(x_t, u_t, x_{t+1})`` of every run (or of ``runs``, in that order,
+        repeats included), as float32 tensors."""
+        runs = [r for r in (self.runs if runs is None else runs) if len(r.controls)]
         if not runs:
             raise RunDirError(f"{self.where} holds no transitions yet; run the initial collection first")
         for r in runs:

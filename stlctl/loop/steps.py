@@ -27,7 +27,7 @@ import torch
 from stlctl.atomic import atomic_write_text, strict_json
 from stlctl.learn import checkpoint
 from stlctl.learn.improve import improve_policy, pool_sampler
-from stlctl.learn.model import ModelDivergedError, Transitions, train_model
+from stlctl.learn.model import ModelDivergedError, train_model
 from stlctl.loop import ensemble
 from stlctl.loop.calibrate import OwnRunScores, calibrate, finite, prior_lambdas, recalibrate
 from stlctl.loop.collection import record as record_collection
@@ -94,7 +94,7 @@ def train_model_step(ctx: RunContext, k: int) -> dict[str, Any]:
     model.to(cfg.device)
     tick = ctx.tick(f"cycle {k}: model ({len(trans)} transitions)", cfg.model.max_epochs)
     try:
-        stats = train_model(model, _to(trans, cfg.device), cfg.model,
+        stats = train_model(model, trans.to(cfg.device), cfg.model,
                             lambda ep, tr, v: tick(1, f"loss {tr:.3g}, held-out {v:.3g}"),
                             generator=seeds.torch(k, "model"), val_mask=data.held_out(seeds, cfg.model.val_fraction))
     except ModelDivergedError as exc:
@@ -221,6 +221,3 @@ def eval_step(ctx: RunContext, k: int, log: bool = True) -> CycleEval:
 def _scalars(stats: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in stats.items() if isinstance(v, (int, float, str, bool))}
 
-
-def _to(data: Transitions, device: str) -> Transitions:
-    return Transitions(data.X.to(device), data.U.to(device), data.Xn.to(device))
