@@ -131,12 +131,15 @@ def test_sweep_on_ray_resumes_and_reports(tmp_path: Path, local_ray: None) -> No
 
 
 def test_local_processes_report_failed_trials(tmp_path: Path) -> None:
-    """--backend local (no Ray): trials in their own processes; a refused setting fails each trial alone."""
+    """--backend local (no Ray): trials in their own processes; a trial that cannot start (its folder
+    holds someone's files) fails alone, recorded in the manifest."""
     out = tmp_path / "loc"
-    r = CliRunner().invoke(app, ["sweep", "reach_avoid", "--robot", "unicycle", "--seeds", "3", "--grid",
-                                 "improve.n_rollouts=0", "--grid", "policy.width=0", "--backend", "local",
+    (out / "reach_avoid__s3").mkdir(parents=True)
+    (out / "reach_avoid__s3" / "notes.txt").write_text("mine")
+    r = CliRunner().invoke(app, ["sweep", "reach_avoid", "--robot", "unicycle", "--seeds", "3", "--backend", "local",
                                  "--workers", "2", "--out", str(out)])
     assert r.exit_code == 1, r.output
     (name, t), = json.loads((out / "sweep.json").read_text())["trials"].items()
-    assert name == "reach_avoid__n_rollouts-0_width-0__s3" and t["status"] == "failed"
-    assert "n_rollouts" in t["error"] and t["pid"] != __import__("os").getpid()
+    assert name == "reach_avoid__s3" and t["status"] == "failed"
+    assert "reach_avoid__s3" in t["error"] and t["pid"] != __import__("os").getpid()
+    assert (out / "reach_avoid__s3" / "notes.txt").read_text() == "mine"

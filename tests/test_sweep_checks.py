@@ -1,4 +1,5 @@
-"""``stlctl sweep``: an --out it cannot use is one error line before any trial runs (was exit 70)."""
+"""``stlctl sweep``: an --out it cannot use (was exit 70), or a setting no trial could run with (was one
+failed trial per spec, grid point and seed), is one error line before any trial runs."""
 
 from __future__ import annotations
 
@@ -13,6 +14,11 @@ import pytest
     (["--out", "/proc/sw"], "cannot create the sweep folder /proc/sw"),    # FileNotFoundError: exit 70
     (["--out", "f.txt"], "is a file: give a folder for the sweep"),           # NotADirectoryError: exit 70
     (["--out", "f.txt/sub"], "f.txt is a file, not a folder"),                # exit 70
+    (["--out", "sw", "--grid", "improve.lr=1e-3,abc"], "--grid point improve.lr=abc: improve.lr: expected float"),
+    (["--out", "sw", "--grid", "improve.n_rollouts=0,5"], "--grid point improve.n_rollouts=0: improve.n_rollouts: "
+                                                          "must be >= 1"),
+    (["--out", "sw", "--grid", "no.such=1"], "no.such"),
+    (["--out", "sw", "--set", "improve.lr=abc"], "improve.lr: expected float"),
 ])
 def test_a_sweep_that_cannot_run_is_refused_before_it_starts(tmp_path: Path, args: list[str], message: str) -> None:
     (tmp_path / "f.txt").write_text("x")

@@ -49,11 +49,14 @@ class RayMissingError(UserError):
 
 
 def plan_sweep(specs: list[str | Path], robot: str | Path, seeds: str = "0",
-               grid: list[str] | None = None) -> tuple[list[Trial], str]:
+               grid: list[str] | None = None, base: dict[str, Any] | None = None) -> tuple[list[Trial], str]:
     """The trials, with each spec and the robot as an absolute path (workers may run elsewhere, in
-    another directory); every spec is parsed and checked against the robot first."""
+    another directory). Every spec is parsed and checked against the robot first, and so are the
+    settings of every grid point (``base``, the shared ``--set`` overrides, with the point's values)."""
+    from stlctl.api.training import run_settings
     from stlctl.resources import find_spec
     from stlctl.robots.descriptor import load_robot
+    from stlctl.settings import SettingsError
     from stlctl.spec import load_spec
 
     rob = load_robot(robot)
@@ -62,7 +65,18 @@ def plan_sweep(specs: list[str | Path], robot: str | Path, seeds: str = "0",
         path = Path(find_spec(s) or Path(s)).resolve()
         load_spec(path, rob)  # a bad spec is one message now, not one failed trial per grid point
         paths.append(str(path))
-    return plan_trials(paths, parse_seeds(seeds), parse_grid(grid or [])), str(Path(rob.path).resolve())
+    trials = plan_trials(paths, parse_seeds(seeds), parse_grid(grid or []))
+    checked: set[str] = set()
+    for trial in trials:  # a bad value is one message now too, not a failed trial per seed and spec
+        if trial.point() in checked:
+            continue
+        checked.add(trial.point())
+        try:
+            run_settings(rob, trial.overrides(base or {}))
+        except SettingsError as exc:
+            where = f"--grid point {trial.point()}: " if trial.grid else ""
+            raise SettingsError(f"{where}{exc}") from None
+    return trials, str(Path(rob.path).resolve())
 
 
 def _last_eval(run_dir: Path) -> dict[str, Any] | None:

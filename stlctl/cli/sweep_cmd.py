@@ -53,8 +53,8 @@ def sweep_cmd(
 
         if robot is None:
             raise SettingsError("--robot is required")
-        trials, robot_path = plan_sweep(list(specs), robot, seeds, grid)
         base = _overrides(sets, preset, cycles=cycles)
+        trials, robot_path = plan_sweep(list(specs), robot, seeds, grid, base)
         folder = out_dir or Path("sweeps") / safe_name("_".join([Path(robot).stem, *(Path(s).stem for s in specs)]))
         where = address or ("local processes" if backend == "local" else "a local Ray")
         out.print(f"sweep {folder}: {len(trials)} trials on {where}", markup=False)
