@@ -283,3 +283,49 @@ def test_descriptor_keys_given_as_one_text(tmp_path):
     path = write(tmp_path, source, "DoubleIntegrator")
     path.write_text(path.read_text() + "mass: 2.5\n")
     assert load_robot(path).extra == {"mass": 2.5}
+
+
+NAN_MAP = IN_PLACE + """
+    @staticmethod
+    def signal_maps():
+        import torch
+        return {"root": lambda s: torch.sqrt(0.0004 - s[..., :1] ** 2)}      # NaN where |p| > 0.02
+"""
+
+
+def test_a_signal_map_that_is_nan_where_the_robot_goes_is_named(tmp_path, monkeypatch):
+    """A map finite at the initial states (the load-time probe) but NaN further out made every policy
+    step non-finite: training skipped them all, printed "objective nan" and went on with the untrained
+    policy, exit 0 (qa_robots). It is now one error naming the descriptor key, the map and a state."""
+    from typer.testing import CliRunner
+
+    from stlctl.cli import app
+
+    path = write(tmp_path, NAN_MAP, "DoubleIntegrator")
+    path.write_text(path.read_text().replace("p: {state: [p]}", "p: {state: [p]}\n  r: {map: root}"))
+    (tmp_path / "s.stl").write_text("task = F[0, 5] (p >= 0.5) and G[0, 5] (r >= -1)\n")
+    monkeypatch.chdir(tmp_path)
+    tiny = [a.replace("max_iterations=2", "max_iterations=30") for a in TINY]
+    res = CliRunner().invoke(app, ["train", "s.stl", "--robot", path.name, "--run", "run", *tiny])
+    assert res.exit_code == 1, res.output
+    assert f"{path.name}: signals.r: map root is NaN at the state [" in res.output
+    assert "Traceback" not in res.output
+
+
+def test_states_of_a_diverged_model_are_skipped_not_blamed_on_the_signals():
+    """Only modest, finite states blame the signals: a model that diverged (|x| > 1e6) overflows even
+    a sound map, and its steps are skipped as before."""
+    import torch
+
+    from stlctl.learn.improve import _refuse_nonfinite_signals
+    from stlctl.robots.errors import DescriptorError
+
+    class Robot:
+        path, signals = "r.yaml", {}
+
+    states = torch.tensor([[[0.0, 0.0], [3e7, 1.0]]])
+    overflow = {"d": (states ** 20).sum(-1, keepdim=True)}              # inf in float32
+    _refuse_nonfinite_signals(Robot(), states, overflow)                 # no error: the model's fault
+    small = torch.tensor([[[0.0, 0.0], [3.0, 1.0]]])
+    with pytest.raises(DescriptorError, match=r"r.yaml: signals.d: is infinite at the state \[3.0, 1.0\] \(step 1 "):
+        _refuse_nonfinite_signals(Robot(), small, {"d": torch.tensor([[[0.0], [torch.inf]]])})

@@ -32,8 +32,10 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from stlctl.errors import UserError
 from stlctl.learn.config import ImproveConfig
 from stlctl.learn.policy import LSTMPolicy
+from stlctl.robots.errors import DescriptorError
 from stlctl.spec.robustness import compile_formula
 
 _MAX_BAD_STEPS = 20  # consecutive non-finite objectives or gradients before giving up
@@ -83,6 +85,29 @@ def pool_sampler(states: Any) -> X0Sampler:
         return pool[torch.as_tensor(rng.integers(0, pool.shape[0], size=M))]
 
     return sample
+
+
+def _refuse_nonfinite_signals(robot: Any, states: Tensor, signals: dict[str, Tensor]) -> None:
+    """Modest, finite states whose signals are not: the signal's definition is at fault, not the
+    model, and no step can be taken on it, so say which signal and where (skipping would leave the
+    policy as it was, with "objective nan" the only sign). States beyond 1e6 are a model that
+    diverged, where a sound map may overflow float32: those steps are only skipped."""
+    with torch.no_grad():
+        if not bool((states.abs() <= 1e6).all()):
+            return
+        for name, value in signals.items():
+            bad = ~torch.isfinite(value.reshape(*states.shape[:-1], -1)).all(-1)
+            if bool(bad.any()):
+                where = tuple(int(i) for i in bad.nonzero()[0])
+                x = [round(float(v), 6) for v in states[where]]
+                kind = "NaN" if bool(torch.isnan(value).any()) else "infinite"
+                what = getattr(getattr(robot, "signals", {}).get(name), "source", "")
+                message = (f"{what + ' ' if what else ''}is {kind} at the state {x} (step {where[-1]} of a "
+                           "rollout through the learned model): a signal must be finite wherever the robot can go")
+                path = getattr(robot, "path", None)
+                if path is None:
+                    raise UserError(f"signal {name!r} {message}")
+                raise DescriptorError(path, f"signals.{name}", message)
 
 
 def improve_policy(policy: LSTMPolicy, model: RolloutModel, spec: Any, robot: Any, x0_sampler: X0Sampler,
@@ -144,7 +169,9 @@ def improve_policy(policy: LSTMPolicy, model: RolloutModel, spec: Any, robot: An
         for it in range(1, cfg.max_iterations + 1):
             x0 = draw_x0(cfg.n_rollouts)
             masks = model.sample_masks(cfg.n_rollouts, gen)
-            J = sound(robot.signals_of(rollout(policy, model, x0, masks, T))).mean()
+            states = rollout(policy, model, x0, masks, T)
+            signals = robot.signals_of(states)
+            J = sound(signals).mean()
             opt.zero_grad(set_to_none=True)
             (-J).backward()
             norm = float(torch.nn.utils.clip_grad_norm_(policy.parameters(), cfg.grad_clip or math.inf))
@@ -160,6 +187,7 @@ def improve_policy(policy: LSTMPolicy, model: RolloutModel, spec: Any, robot: An
                 else:
                     since_best += 1
             else:  # a rollout left the model's range (inf/NaN states): skip the step, keep the weights
+                _refuse_nonfinite_signals(robot, states, signals)  # ... unless the states were finite
                 skipped += 1
                 bad_run += 1
             emas.append(ema)
