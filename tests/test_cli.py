@@ -32,6 +32,21 @@ def test_version_and_help() -> None:
     assert r.exit_code == 0 and "--robot" in r.output and "horizon" in r.output
 
 
+def test_help_shows_no_rest_markup() -> None:
+    """Every command's help is its docstring, written in reST for the API docs: ``x`` showed its double
+    backticks on the terminal (qa). It reads as 'x' now; the docstrings keep their markup."""
+    from stlctl.cli import export_cmd
+
+    commands = [[], ["robots"], ["robots", "show"]] + [[c.name or c.callback.__name__.replace("_", "-")]
+                                                       for c in app.registered_commands]
+    for cmd in commands:
+        r = run(*cmd, "--help")
+        assert r.exit_code == 0 and "``" not in r.output, (cmd, r.output)
+    assert "'sys.path.insert(0, DIR); from stlctl_controller import Controller;" in " ".join(
+        run("export", "--help").output.replace("│", " ").split())
+    assert "``sys.path.insert" in export_cmd.export_cmd.__doc__
+
+
 def test_check_prints_tree_horizon_signals_and_safety_classes() -> None:
     r = run("check", EXAMPLES / "planar_reach.stl", "--robot", "point_mass")
     assert r.exit_code == 0, r.output
