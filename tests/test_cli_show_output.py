@@ -20,12 +20,14 @@ def _show(*args: str, cwd: Path) -> subprocess.CompletedProcess:
     (["unicycle", "--height", "100000"], "--height must be 16 to 8192 pixels"),
     (["unicycle", "--out", "."], ". is a folder: give the PNG file to write"),       # ValueError: exit 70
     (["unicycle", "--out", "f.txt/scene.png"], "f.txt is a file, not a folder"),     # FileExistsError: exit 70
+    (["point_mass"], "point_mass.yaml: system PointMass cannot render"),           # said "cannot render" twice
 ])
 def test_bad_sizes_and_paths_are_one_line(tmp_path: Path, args: list[str], message: str) -> None:
     (tmp_path / "f.txt").write_text("x")
     res = _show(*args, cwd=tmp_path)
     assert res.returncode == 1, res.stderr[-2000:]
     assert message in res.stderr and "Traceback" not in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    assert res.stderr.count("cannot render") <= 1
 
 
 def test_a_new_folder_on_the_way_is_created(tmp_path: Path) -> None:

@@ -149,7 +149,8 @@ def render_scene(name: str | Path, out_path: Path, spec: Path | None = None, wid
         try:
             return system.render(out_path, regions, width, height)
         except NotImplementedError as exc:
-            raise DescriptorError(rob.path, "system", f"{rob.system} cannot render: {exc}") from None
+            # the system's own message names it and says why ("system X cannot render (...)")
+            raise DescriptorError(rob.path, "", str(exc) or f"system {rob.system} cannot render") from None
         except OSError as exc:  # a folder one may not write, /proc, a full disk: the file, in one line
             raise SceneOutputError(f"cannot write {out_path}: {exc.strerror or exc}") from None
     finally:
