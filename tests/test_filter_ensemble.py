@@ -97,6 +97,17 @@ def test_members_in_cycle_one_only_and_its_filter_predicts_with_their_mean(train
     assert doc["members"] == ["ensemble-0.pt", "ensemble-1.pt", "ensemble-2.pt"]
     assert all((c1 / n).exists() for n in doc["members"])
     assert not (c2 / "ensemble.json").exists() and not list(c2.glob("ensemble-*.pt"))
+    model_lines = {d["cycle"]: d for d in map(json.loads, (trained / "metrics.jsonl").read_text().splitlines())
+                   if d["event"] == "model"}
+    assert model_lines[1]["ensemble_members"] == 3 and model_lines[1]["ensemble_seconds"] > 0  # its own cost
+    assert "ensemble_seconds" not in model_lines[2]
+    from stlctl.loop.report import phases
+
+    want = "model 90 s (76 s of it the filter ensemble), eval 10 s"
+    assert phases({"model": 90.0, "eval": 10.0}, 0.0, ".0f", 76.2) == want
+    share = f"({model_lines[1]['ensemble_seconds']:.1f} s of it the filter ensemble)"
+    wall = next(line for line in (trained / "report.md").read_text().splitlines() if line.startswith("Wall time"))
+    assert (share in wall) == (round(model_lines[1]["ensemble_seconds"], 1) > 0), wall
     ctx = RunContext.open(trained)
     members = [ctx.run.cycle(1).path / n for n in doc["members"]]
     weights = {_tensors(p) for p in members} | {_tensors(c1 / "model.pt")}

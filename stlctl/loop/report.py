@@ -49,13 +49,20 @@ def table_markdown(rows: list[CycleEval]) -> str:
 
 
 BESIDE = "eval beside training"  # the timings key of background evaluation's overlapped seconds
+ENSEMBLE = "filter ensemble"  # the timings key of the filter ensemble's fits (part of the model step)
 
 
-def phases(secs: dict[str, float], beside: float, fmt: str) -> str:
-    """``init 7 s, ..., eval 79 s (68 s of it beside training)``: seconds per phase, and the part of
-    evaluation that ran in the background while the next cycle trained (shown when it rounds above 0)."""
+def phases(secs: dict[str, float], beside: float, fmt: str, ensemble: float = 0.0) -> str:
+    """``init 7 s, model 90 s (76 s of it the filter ensemble), ..., eval 79 s (68 s of it beside
+    training)``: seconds per phase, the filter ensemble's share of the model step, and the part of
+    evaluation that ran in the background while the next cycle trained (each shown when it rounds
+    above 0)."""
     def part(k: str, v: float) -> str:
-        extra = f" ({beside:{fmt}} s of it beside training)" if k == "eval" and float(f"{beside:{fmt}}") else ""
+        extra = ""
+        if k == "eval" and float(f"{beside:{fmt}}"):
+            extra = f" ({beside:{fmt}} s of it beside training)"
+        elif k == "model" and float(f"{ensemble:{fmt}}"):
+            extra = f" ({ensemble:{fmt}} s of it the filter ensemble)"
         return f"{k} {v:{fmt}} s{extra}"
 
     return ", ".join(part(k, v) for k, v in secs.items())
@@ -77,8 +84,9 @@ def write_report(run: RunDir, title: str, timings: dict[str, float] | None = Non
                   f"{last.filter_ms_p99:.3f} ms p99; infeasible filter steps "
                   f"{last.infeasible_steps}.", ""]
     if timings:
-        secs = {k: v for k, v in timings.items() if k != BESIDE}
-        parts += ["Wall time per phase: " + phases(secs, timings.get(BESIDE, 0.0), ".1f"), ""]
+        secs = {k: v for k, v in timings.items() if k not in (BESIDE, ENSEMBLE)}
+        parts += ["Wall time per phase: " + phases(secs, timings.get(BESIDE, 0.0), ".1f",
+                                                   timings.get(ENSEMBLE, 0.0)), ""]
     plots = sorted(run.plots.glob("*.png"))
     parts += [f"![{p.stem}](plots/{p.name})" for p in plots]
     path = run.path / "report.md"
@@ -118,12 +126,15 @@ def phase_line(run: RunDir) -> str:
     """Wall time per phase (from metrics.jsonl) and the last cycle's per-step latencies."""
     secs: dict[str, float] = {}
     beside = 0.0  # seconds of background evaluation that ran beside training: not added to the total
+    ensemble = 0.0  # the filter ensemble's fits, inside the model steps
     for m in run.metrics():
         if m.get("event") == "step":
             secs[m["step"]] = secs.get(m["step"], 0.0) + float(m["seconds"])
             beside += float(m.get("overlapped") or 0.0)
+        elif m.get("event") == "model":
+            ensemble += float(m.get("ensemble_seconds") or 0.0)
     total = sum(secs.values()) - beside
-    text = "wall time: " + phases(secs, beside, ".0f") + f"; total {total / 60:.1f} min"
+    text = "wall time: " + phases(secs, beside, ".0f", ensemble) + f"; total {total / 60:.1f} min"
     rows = cycle_rows(run)
     if rows and "cbf" in rows[-1].modes:
         c = rows[-1].modes["cbf"]

@@ -19,6 +19,7 @@ run gives the same numbers as an uninterrupted one.
 from __future__ import annotations
 
 import json
+import time
 from typing import Any
 
 import numpy as np
@@ -36,6 +37,7 @@ from stlctl.loop.controller import PolicyNominal, SafeController, cycle_filter
 from stlctl.loop.curves import log_model_curve, log_policy_curve, plot_learning
 from stlctl.loop.episode import Exploration, emergency_stop, run_episode
 from stlctl.loop.evaluate import MODES, CycleEval, Evaluation, evaluate
+from stlctl.loop.report import ENSEMBLE
 from stlctl.loop.rundata import RunData
 from stlctl.settings import SettingsError
 
@@ -102,11 +104,16 @@ def train_model_step(ctx: RunContext, k: int) -> dict[str, Any]:
                                     "resume.") from None
     model.cpu()
     checkpoint.save(model, ctx.run.cycle(k).model, {"cycle": k, "transitions": len(trans)})
+    members: dict[str, Any] = {}
     if ensemble.wanted(ctx, k):
         fit_members = ctx.tick(f"cycle {k}: filter ensemble ({ctx.cfg.cbf.ensemble} models)", ctx.cfg.cbf.ensemble)
+        t0 = time.perf_counter()
         ensemble.fit_members(ctx, k, data, lambda: fit_members(1))
+        # its own wall time: what the filter ensemble costs, beside the paper's model's ``seconds``
+        members = {"ensemble_members": ctx.cfg.cbf.ensemble, "ensemble_seconds": time.perf_counter() - t0}
+        ctx.timings[ENSEMBLE] = ctx.timings.get(ENSEMBLE, 0.0) + members["ensemble_seconds"]
     calibrate(ctx, k, data)
-    flat = _scalars(stats)
+    flat = {**_scalars(stats), **members}
     ctx.run.log("model", cycle=k, transitions=len(trans), **flat)
     log_model_curve(ctx.run, k, finite(stats))
     return flat
