@@ -132,7 +132,7 @@ def test_non_finite_loss_raises_and_keeps_best_weights() -> None:
     with pytest.raises(TransitionsError, match="NaN"):
         train_model(model, bad, FAST)
     assert issubclass(ModelDivergedError, UserError) and issubclass(TransitionsError, UserError)
-    with pytest.raises(TransitionsError, match="too few"):
+    with pytest.raises(TransitionsError, match=r"too few .*: collect more \(n_init_runs, init_steps\)"):
         train_model(model, Transitions(data.X[:3], data.U[:3], data.Xn[:3]), FAST)
     # one transition left to fit has no spread to standardise by: refused, not a NaN "divergence"
     n = FAST.min_val + 1

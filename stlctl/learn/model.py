@@ -91,7 +91,8 @@ def train_model(model: DynamicsModel, data: Transitions, cfg: ModelConfig,
     n_val = max(cfg.min_val, round(cfg.val_fraction * N))
     if N - n_val < 2:  # one transition has no spread: the standardisation would divide by NaN
         raise TransitionsError(f"{N} transitions are too few to hold out {n_val} for early stopping and fit "
-                               "on at least 2")
+                               "on at least 2: collect more (n_init_runs, init_steps) or hold out fewer "
+                               "(model.min_val, model.val_fraction)")
     gen = generator if generator is not None else torch.Generator().manual_seed(seed)
     t0 = time.perf_counter()
     perm = torch.randperm(N, generator=gen)
