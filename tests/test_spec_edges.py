@@ -208,3 +208,21 @@ def test_the_check_tree_shows_until_bounds_in_seconds_like_f_and_g() -> None:
 
     spec = parse_spec("task = (x >= 0) U[0, 1s] (y >= 1)", "t.stl", dt=0.25)
     assert tree_lines(spec.formula, 0.25)[0][1].startswith("U[0, 4] (0s..1s)")  # was "U[0, 4]" alone
+
+
+@pytest.mark.parametrize("text", ["G[0, 2] (x >= 0)", "F[0, 2] (x >= 0)", "(x >= 0) U[0, 2] (x >= 1)",
+                                  "G[1, 2] (x >= 0) or F[0, 1] (x <= 0)", "G[0, 3] (x >= 0 and x <= 1e308)"])
+@pytest.mark.parametrize("v", [1e300, 1.7e308, -1.7e308])
+def test_logsumexp_at_the_edge_of_float64_is_the_exact_value(text: str, v: float) -> None:
+    """``tau * r`` overflowed float64 for |r| > 1.8e308 / tau, and ``lse`` gave NaN (qa). There the soft
+    min/max is within log(n)/tau of the exact one, far below one ulp: the exact value is the answer."""
+    import stlctl
+
+    spec = stlctl.load_spec(f"task = {text}")
+    sig = {"x": np.array([v, v / 2, v, -v / 3])}
+    want = spec.robustness(sig)
+    for tau in (0.5, 10.0, 1e3):
+        got = spec.robustness(sig, semantics="lse", temperature=tau)
+        assert np.isfinite(got) and got == pytest.approx(want, rel=1e-12), (tau, got, want)
+    small = {"x": np.array([0.3, -0.1, 0.2, 0.05])}                       # away from the edge: unchanged
+    assert spec.robustness(small, semantics="lse", temperature=10.0) != spec.robustness(small)

@@ -105,6 +105,16 @@ class _VarnaiAnd(torch.autograd.Function):
         return torch.addcmul(c * (gi * sigma), ties, share), None
 
 
+def _where_overflowed(soft: Tensor, exact: Tensor) -> Tensor:
+    """``soft`` where it is finite, else ``exact`` (the classical min or max) where that is finite.
+
+    ``tau * r`` overflows float64 only for ``|r| > 1.8e308 / tau``; there the soft value differs from
+    the exact one by at most ``log(n) / tau``, far below one ulp of ``r``, so the exact value *is* the
+    answer (it was NaN or inf)."""
+    bad = ~torch.isfinite(soft) & torch.isfinite(exact)
+    return torch.where(bad, exact, soft) if bool(bad.any()) else soft
+
+
 class _SoftMax(torch.autograd.Function):
     """``logsumexp(tau r)/tau`` over the last dim; the backward reuses the forward's softmax weights.
 
@@ -120,7 +130,8 @@ class _SoftMax(torch.autograd.Function):
         z = (x - m).clamp_(min=-_LOG_TINY).exp_()
         Z = z.sum(-1, keepdim=True)
         ctx.save_for_backward(z, Z)
-        return ((Z.log() + m) / tau).squeeze(-1)
+        out = ((Z.log() + m) / tau).squeeze(-1)
+        return _where_overflowed(out, r.amax(-1))
 
     @staticmethod
     @once_differentiable
@@ -196,7 +207,8 @@ class LogSumExp:
     def prefix_and(self, w: Tensor, start: int) -> Tensor:
         # A soft-min over a prefix *is* cumulative: -logcumsumexp(-tau w)/tau (stable; no
         # differences of cumulative exponentials, which would cancel).
-        return torch.logcumsumexp(w * (-self.tau), dim=-1)[..., start:] * (-1.0 / self.tau)
+        soft = torch.logcumsumexp(w * (-self.tau), dim=-1)[..., start:] * (-1.0 / self.tau)
+        return _where_overflowed(soft, torch.cummin(w, dim=-1).values[..., start:])
 
 
 class Boolean(Classical):
