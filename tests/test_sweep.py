@@ -94,6 +94,8 @@ def test_sweep_on_ray_resumes_and_reports(tmp_path: Path, local_ray: None) -> No
         assert good["status"] == "done" and good["peak_rss_mb"] > 50, good
         assert (out / f"{OK}__s{s}" / "state.json").is_file() and _eval(out / f"{OK}__s{s}")["cycle"] == 1
     assert f"2 trial(s) failed: {BAD}__s0, {BAD}__s1" in r.output
+    assert "warning: --grid point improve.n_rollouts=0: improve.n_rollouts: must be >= 1, got 0; its trials will " \
+           "fail" in r.output  # said before any trial ran, and the others still ran
     pids = {doc["trials"][f"{OK}__s{s}"]["pid"] for s in (0, 1)}
     assert len(pids) == 2  # one worker process per trial
 

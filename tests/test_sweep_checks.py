@@ -1,5 +1,6 @@
-"""``stlctl sweep``: an --out it cannot use (was exit 70), or a setting no trial could run with (was one
-failed trial per spec, grid point and seed), is one error line before any trial runs."""
+"""``stlctl sweep``: an --out it cannot use (was exit 70), or settings no grid point could run with (was
+one failed trial per spec, grid point and seed), is one error line before any trial runs. A grid point
+that cannot run among others that can is said up front and fails as its trials (``test_sweep.py``)."""
 
 from __future__ import annotations
 
@@ -14,10 +15,10 @@ import pytest
     (["--out", "/proc/sw"], "cannot create the sweep folder /proc/sw"),    # FileNotFoundError: exit 70
     (["--out", "f.txt"], "is a file: give a folder for the sweep"),           # NotADirectoryError: exit 70
     (["--out", "f.txt/sub"], "f.txt is a file, not a folder"),                # exit 70
-    (["--out", "sw", "--grid", "improve.lr=1e-3,abc"], "--grid point improve.lr=abc: improve.lr: expected float"),
-    (["--out", "sw", "--grid", "improve.n_rollouts=0,5"], "--grid point improve.n_rollouts=0: improve.n_rollouts: "
-                                                          "must be >= 1"),
-    (["--out", "sw", "--grid", "no.such=1"], "no.such"),
+    (["--out", "sw", "--grid", "improve.lr=abc"], "--grid point improve.lr=abc: improve.lr: expected float"),
+    (["--out", "sw", "--grid", "improve.n_rollouts=0,-1", "--grid", "policy.width=8,16"],
+     "--grid point improve.n_rollouts=0,policy.width=8: improve.n_rollouts: must be >= 1"),
+    (["--out", "sw", "--grid", "no.such=1"], "--grid point no.such=1: unknown setting 'no'"),
     (["--out", "sw", "--set", "improve.lr=abc"], "improve.lr: expected float"),
 ])
 def test_a_sweep_that_cannot_run_is_refused_before_it_starts(tmp_path: Path, args: list[str], message: str) -> None:

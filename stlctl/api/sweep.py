@@ -38,8 +38,8 @@ from stlctl.loop.sweep import (
 )
 from stlctl.loop.sweep_report import is_sweep, sweep_report
 
-__all__ = ["RayMissingError", "SweepError", "Trial", "is_sweep", "plan_sweep", "run_sweep", "run_trial",
-           "sweep_report"]
+__all__ = ["RayMissingError", "SweepError", "Trial", "check_points", "is_sweep", "plan_sweep", "run_sweep",
+           "run_trial", "sweep_report"]
 
 Result = dict[str, Any]
 
@@ -49,14 +49,11 @@ class RayMissingError(UserError):
 
 
 def plan_sweep(specs: list[str | Path], robot: str | Path, seeds: str = "0",
-               grid: list[str] | None = None, base: dict[str, Any] | None = None) -> tuple[list[Trial], str]:
+               grid: list[str] | None = None) -> tuple[list[Trial], str]:
     """The trials, with each spec and the robot as an absolute path (workers may run elsewhere, in
-    another directory). Every spec is parsed and checked against the robot first, and so are the
-    settings of every grid point (``base``, the shared ``--set`` overrides, with the point's values)."""
-    from stlctl.api.training import run_settings
+    another directory); every spec is parsed and checked against the robot first."""
     from stlctl.resources import find_spec
     from stlctl.robots.descriptor import load_robot
-    from stlctl.settings import SettingsError
     from stlctl.spec import load_spec
 
     rob = load_robot(robot)
@@ -65,18 +62,31 @@ def plan_sweep(specs: list[str | Path], robot: str | Path, seeds: str = "0",
         path = Path(find_spec(s) or Path(s)).resolve()
         load_spec(path, rob)  # a bad spec is one message now, not one failed trial per grid point
         paths.append(str(path))
-    trials = plan_trials(paths, parse_seeds(seeds), parse_grid(grid or []))
-    checked: set[str] = set()
-    for trial in trials:  # a bad value is one message now too, not a failed trial per seed and spec
-        if trial.point() in checked:
-            continue
-        checked.add(trial.point())
+    return plan_trials(paths, parse_seeds(seeds), parse_grid(grid or [])), str(Path(rob.path).resolve())
+
+
+def check_points(trials: list[Trial], robot: str | Path, base: dict[str, Any] | None = None) -> dict[str, str]:
+    """``{grid point: why its settings are refused}`` for every point (``base``, the shared ``--set``
+    overrides, with the point's values) that no trial could run with; empty when all can. A sweep
+    where *no* point can run raises the first point's error instead: nothing would train. Points
+    that cannot run among others that can are left to fail as their trials, reported like any other
+    failure, so the rest of the sweep still runs."""
+    from stlctl.api.training import run_settings
+    from stlctl.robots.descriptor import load_robot
+    from stlctl.settings import SettingsError
+
+    rob = load_robot(robot)
+    refused: dict[str, str] = {}
+    points = {t.point(): t for t in trials}
+    for point, trial in points.items():
         try:
             run_settings(rob, trial.overrides(base or {}))
         except SettingsError as exc:
-            where = f"--grid point {trial.point()}: " if trial.grid else ""
-            raise SettingsError(f"{where}{exc}") from None
-    return trials, str(Path(rob.path).resolve())
+            refused[point] = str(exc)
+    if points and len(refused) == len(points):
+        point, why = next(iter(refused.items()))
+        raise SettingsError(f"--grid point {point}: {why}" if point != "-" else why)
+    return refused
 
 
 def _last_eval(run_dir: Path) -> dict[str, Any] | None:

@@ -46,15 +46,17 @@ def sweep_cmd(
     runs again; a failed trial is reported and the others go on (exit 1 if any failed). Aggregate with
     ``stlctl report DIR``."""
     with boundary():
-        from stlctl.api.sweep import plan_sweep, run_sweep
+        from stlctl.api.sweep import check_points, plan_sweep, run_sweep
         from stlctl.cli.train_cmds import _overrides
         from stlctl.runlock import safe_name
         from stlctl.settings import SettingsError
 
         if robot is None:
             raise SettingsError("--robot is required")
+        trials, robot_path = plan_sweep(list(specs), robot, seeds, grid)
         base = _overrides(sets, preset, cycles=cycles)
-        trials, robot_path = plan_sweep(list(specs), robot, seeds, grid, base)
+        for point, why in check_points(trials, robot_path, base).items():  # said now, not only per trial
+            err.print(f"warning: --grid point {point}: {why}; its trials will fail", markup=False, soft_wrap=True)
         folder = out_dir or Path("sweeps") / safe_name("_".join([Path(robot).stem, *(Path(s).stem for s in specs)]))
         where = address or ("local processes" if backend == "local" else "a local Ray")
         out.print(f"sweep {folder}: {len(trials)} trials on {where}", markup=False)
