@@ -47,6 +47,17 @@ def test_help_shows_no_rest_markup() -> None:
     assert "``sys.path.insert" in export_cmd.export_cmd.__doc__
 
 
+def test_help_paragraphs_are_not_cut_mid_sentence() -> None:
+    """The command list of 'stlctl --help' kept the docstrings' 100-column line breaks: at any width
+    'check' read 'and each safety' / 'conjunct with its CBF class' on two lines (qa). Each paragraph
+    is one reflowed line now; a blank line in a docstring still starts a new paragraph."""
+    r = CliRunner().invoke(app, ["--help"], env={"COLUMNS": "250"})
+    assert r.exit_code == 0
+    assert any("and each safety conjunct with its CBF class" in line for line in r.output.splitlines()), r.output
+    monitor = CliRunner().invoke(app, ["monitor", "--help"], env={"COLUMNS": "250"}).output
+    assert any(line.strip().startswith("Exit status: 0 ok") for line in monitor.splitlines()), monitor
+
+
 def test_check_prints_tree_horizon_signals_and_safety_classes() -> None:
     r = run("check", EXAMPLES / "planar_reach.stl", "--robot", "point_mass")
     assert r.exit_code == 0, r.output

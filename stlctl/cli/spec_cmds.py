@@ -117,6 +117,7 @@ def monitor(
 ) -> None:
     """Robustness of recorded traces. Without a robot, each CSV column is a scalar signal named by its
     header (``p.x, p.y`` or ``p[0], p[1]`` form a vector ``p``); with a robot, the columns are its states.
+
     Exit status: 0 ok, 1 bad input, 2 usage, 3 a violation (with --fail-on-violation)."""
     with boundary():
         results = _monitor(spec, traces, robot, dt, semantics.value, strict_until, nu, temperature)
