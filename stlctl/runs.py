@@ -185,10 +185,10 @@ class RunDir:
         path = Path(path)
         if not path.is_dir():
             raise RunDirError(f"no run directory at {path}")
-        refuse_symlinks(path)  # a planted link would make a resumed run write wherever it points
-        for name in ("config.yaml", "spec.stl", "robot.yaml", "state.json"):
+        for name in ("config.yaml", "spec.stl", "robot.yaml", "state.json"):  # before the walk: not the whole of /
             if not (path / name).exists():
                 raise RunDirError(f"{path} is incomplete: {name} is missing (not a stlctl run directory?)")
+        refuse_symlinks(path)  # a planted link would make a resumed run write wherever it points
         return cls(path).of_this_format()
 
     def of_this_format(self) -> RunDir:

@@ -225,6 +225,17 @@ def test_planted_symlinks_are_refused(run_copy: Path, tmp_path: Path, planted: s
     assert (victim / "config.yaml").read_text() == "precious\n"
 
 
+def test_a_folder_that_is_no_run_is_named_so_before_its_tree_is_walked(tmp_path: Path) -> None:
+    """'stlctl eval /' walked the whole file system looking for symbolic links (9 s here) and then
+    blamed /bin, a link, instead of saying / is no run directory (qa)."""
+    folder = tmp_path / "not_a_run"
+    (folder / "deep").mkdir(parents=True)
+    (folder / "deep" / "lib64").symlink_to(folder)
+    r = cli("eval", folder)
+    assert r.exit_code == 1, r.output
+    assert "config.yaml is missing (not a stlctl run directory?)" in r.output and "symbolic link" not in r.output
+
+
 def test_a_traversal_name_stays_inside_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     import yaml
 
