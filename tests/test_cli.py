@@ -58,6 +58,23 @@ def test_help_paragraphs_are_not_cut_mid_sentence() -> None:
     assert any(line.strip().startswith("Exit status: 0 ok") for line in monitor.splitlines()), monitor
 
 
+def test_an_interrupt_says_how_to_continue(capsys: pytest.CaptureFixture[str]) -> None:
+    """Ctrl-C in a command without a run to resume (a sweep, eval) ended mid-sentence:
+    'interrupted; finished steps are saved, continue' (qa)."""
+    import importlib
+
+    import typer
+
+    app_module = importlib.import_module("stlctl.cli.app")  # the module, not the Typer it exports
+
+    for resume, ending in ((None, "continue by running the same command again"),
+                           (Path("runs/r"), "continue with: stlctl train --resume runs/r")):
+        with pytest.raises(typer.Exit) as exit_info, app_module.boundary(resume):
+            raise KeyboardInterrupt
+        assert exit_info.value.exit_code == 130
+        assert capsys.readouterr().err.strip().endswith(ending)
+
+
 def test_check_prints_tree_horizon_signals_and_safety_classes() -> None:
     r = run("check", EXAMPLES / "planar_reach.stl", "--robot", "point_mass")
     assert r.exit_code == 0, r.output

@@ -128,7 +128,7 @@ def boundary(resume: Path | None = None) -> Iterator[None]:
                   "eval_workers) in a new run (or --force)", markup=False)
         raise typer.Exit(1) from None
     except KeyboardInterrupt:
-        where = f" with: stlctl train --resume {resume}" if resume else ""
+        where = f" with: stlctl train --resume {resume}" if resume else " by running the same command again"
         err.print(f"\ninterrupted; finished steps are saved, continue{where}", markup=False)
         raise typer.Exit(130) from None
     except Exception:
