@@ -9,7 +9,8 @@
   clipped, as stlctl's own runs clip them (wrap it in ``gymnasium.wrappers.RescaleAction`` for a
   ``[-1, 1]`` box);
 * **episode**: ``reset`` draws ``x_0`` from the robot's initial distribution with the env's
-  ``np_random`` (so ``reset(seed=s)`` is reproducible), or takes ``options={"x0": [...]}``; the
+  ``np_random`` (so ``reset(seed=s)`` is reproducible, a stochastic user system's noise included:
+  it is seeded per episode, :mod:`stlctl.robots.randomness`), or takes ``options={"x0": [...]}``; the
   episode ends (``terminated``) after ``steps`` controls, by default the spec's horizon, so the
   trace ``x_0 .. x_T`` has the ``horizon + 1`` samples the formula reads. It is never truncated.
 * **reward** (``reward=``), always the *classical* (min/max) robustness of ``task and safety``:
@@ -134,6 +135,7 @@ class STLEnv(_Base):
         self._rho = compile_formula(spec.formula, "classical")
         self._rho_safe = compile_formula(spec.safety, "classical") if spec.safety is not None else None
         self.system = robot.make_system()
+        self._run_seeds: np.random.Generator | None = None  # seeds of the system's own randomness, one per episode
         self._trace: list[np.ndarray] = []
         self._last = 0.0
 
@@ -170,6 +172,9 @@ class STLEnv(_Base):
     # ------------------------------------------------------------ gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
+        if seed is not None or self._run_seeds is None:  # apart from np_random: its x0 draws stay as they were
+            self._run_seeds = np.random.default_rng(seed)
+        self.system.seed_run(int(self._run_seeds.integers(2**32)))  # a stochastic user system's noise
         if options and "x0" in options:
             x0 = self._vector(options["x0"], self.robot.state_names, "options['x0']")
         else:

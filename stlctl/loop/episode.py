@@ -108,8 +108,12 @@ def emergency_stop(barriers: tuple[Barrier, ...], robot: RobotSpec, enabled: boo
     return BarrierRows(barriers, robot).stops
 
 
-def run_episode(system: System, x0: np.ndarray, steps: int, agent: Agent, stop: Stop | None = None) -> Episode:
-    """One run of the system from ``x0`` for ``steps`` controls (fewer on an emergency stop)."""
+def run_episode(system: System, x0: np.ndarray, steps: int, agent: Agent, stop: Stop | None = None,
+                seed: int | None = None) -> Episode:
+    """One run of the system from ``x0`` for ``steps`` controls (fewer on an emergency stop); ``seed``
+    seeds the system's own randomness for the run (:meth:`System.seed_run`)."""
+    if seed is not None:
+        system.seed_run(seed)
     x = system.reset(np.asarray(x0, dtype=np.float64))
     agent.reset()
     states, controls = [x], []

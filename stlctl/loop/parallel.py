@@ -11,7 +11,8 @@ is unavailable (or this process may not have children) the episodes run in this 
 
 Determinism: before each episode the agent is reseeded (``reseed(controller seed, filter seed)``,
 if it has that method) from ``(seed, index, mode)`` alone (:func:`stlctl.loop.seeds.episode_seeds`),
-so an episode's result is the same whichever process runs it and whatever ran before it there.
+and so is the system's own randomness (a user's stochastic system), from ``(seed, index)``, so an
+episode's result is the same whichever process runs it and whatever ran before it there.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ import torch
 
 from stlctl.errors import UserError
 from stlctl.loop.episode import Agent, Episode, emergency_stop, run_episode
-from stlctl.loop.seeds import episode_seeds
+from stlctl.loop.seeds import episode_seeds, episode_system_seed
 from stlctl.robots.descriptor import RobotSpec
 from stlctl.robots.system import System
 from stlctl.spec import Spec
@@ -117,7 +118,8 @@ def run_chunk(job: EvalJob, system: System, lo: int, hi: int, emit: Callable[[st
         for i in range(lo, hi):
             if callable(reseed):
                 reseed(*episode_seeds(job.seed, i, mode))
-            emit(mode, i, run_episode(system, job.x0s[i], job.spec.horizon, agent, stop))
+            emit(mode, i, run_episode(system, job.x0s[i], job.spec.horizon, agent, stop,
+                                      seed=episode_system_seed(job.seed, i)))
 
 
 def run_episodes(job: EvalJob, workers: int = 1,

@@ -21,6 +21,7 @@ SALT_COLLECT_FILTER = 1  # a collection run's filter masks, next to its initial 
 SALT_START_POOL = 7  # the policy step's pool of initial states, next to its rollout stream
 SALT_HELD_OUT = 11  # a data run's held-out transitions
 SALT_ENSEMBLE = 13  # a filter ensemble member's bootstrap and training, next to the model step
+SALT_SYSTEM = 17  # a system run's own randomness (a user's stochastic system), next to the run's identity
 
 
 def _int(key: list[int]) -> int:
@@ -62,6 +63,10 @@ class Seeds:
         """Initial state of collection run ``index`` of ``cycle``."""
         return np.random.default_rng([*self.key(cycle, "collect"), index])
 
+    def system_run(self, cycle: int, step: str, index: int) -> int:
+        """The seed of the system's own randomness in run ``index`` of a data step (``init``, ``collect``)."""
+        return _int([*self.key(cycle, step), index, SALT_SYSTEM])
+
     def collect_filter(self, cycle: int, index: int) -> int:
         """The filter's mask seed for collection run ``index`` of ``cycle``."""
         return _int([*self.key(cycle, "collect"), index, SALT_COLLECT_FILTER])
@@ -97,6 +102,12 @@ def episode_seeds(eval_seed: int, index: int, mode: str) -> tuple[int, int]:
     three alone, whichever process runs the episode."""
     a, b = np.random.SeedSequence([int(eval_seed), int(index), MODE_IDS[mode]]).generate_state(2)
     return int(a), int(b)
+
+
+def episode_system_seed(eval_seed: int, index: int) -> int:
+    """The seed of the system's own randomness in evaluation episode ``index``: the same in both modes,
+    so the runs with and without the filter meet the same noise."""
+    return _int([int(eval_seed), int(index), SALT_SYSTEM])
 
 
 def evaluation_starts(eval_seed: int) -> np.random.Generator:

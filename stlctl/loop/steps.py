@@ -65,7 +65,7 @@ def init_data(ctx: RunContext) -> None:
             rng = seeds.init_run(i)
             x0 = system.sample_initial_state(rng)
             agent = SafeController(Exploration(ctx.robot, rng, amp, e.correlation, e.distribution, e.centre))
-            ep = run_episode(system, x0, c.init_steps or ctx.steps, agent, stop)
+            ep = run_episode(system, x0, c.init_steps or ctx.steps, agent, stop, seeds.system_run(0, "init", i))
             ctx.run.append_run(ep.states, ep.controls, phase="init", cycle=0, index=i,
                                estop_step=ep.estop_step, amplitude=amp)
             stats.append((len(ep.controls), ep.estopped))
@@ -180,7 +180,7 @@ def collect_step(ctx: RunContext, k: int) -> None:
             x0 = system.sample_initial_state(seeds.collect_run(k, i))
             # the filter's masks from the run's own seed: a resumed collection gives the same runs
             agent.reset(seeds.collect_filter(k, i))
-            ep = run_episode(system, x0, ctx.steps, agent, stop)
+            ep = run_episode(system, x0, ctx.steps, agent, stop, seeds.system_run(k, "collect", i))
             ctx.run.append_run(ep.states, ep.controls, phase="collect", cycle=k, index=i, estop_step=ep.estop_step)
             collected.append((ep.states, ep.controls))
             tick(1)

@@ -61,6 +61,10 @@ class System(ABC):
     def close(self) -> None:  # noqa: B027 - optional hook
         """Release simulator resources."""
 
+    def seed_run(self, seed: int) -> None:  # noqa: B027 - optional hook
+        """Seed the system's own randomness for the run that starts next (a user's stochastic class:
+        :mod:`stlctl.robots.randomness`); the built-in systems are deterministic and ignore it."""
+
     def clip(self, u: np.ndarray) -> np.ndarray:
         return np.clip(np.asarray(u, dtype=np.float64), self.u_low, self.u_high)
 

@@ -26,6 +26,7 @@ import torch
 
 from stlctl.errors import UserError
 from stlctl.robots.errors import DescriptorError
+from stlctl.robots.randomness import RunRandomness, watch
 from stlctl.robots.system import SignalFn, SignalMap, System, sample_init
 
 REQUIRED = ("reset", "step")
@@ -89,18 +90,24 @@ class UserSystem(System):
 
     user_cls: ClassVar[type]
     label: ClassVar[str]
+    draws_random: ClassVar[bool] = True  # from numpy's, Python's or torch's global generators: set by the probe
 
     def __init__(self, robot: Any) -> None:
         super().__init__(robot)
         self.n = robot.n_state
+        self.randomness: RunRandomness | None = None  # until the first run: the global generators as they are
         self.inner = self._user("construction", self.user_cls, robot)
+
+    def seed_run(self, seed: int) -> None:  # the run's own streams for what the user's code draws (randomness.py)
+        self.randomness = RunRandomness(seed) if self.draws_random else None
 
     def _user(self, what: str, fn: Callable[..., Any], *args: Any) -> Any:
         """``fn(*args)`` in the user's code. What it raises is the user's, not stlctl's: a
         UserSystemError naming the system, the call and the user's line (one line from the CLI, also
         from an evaluation worker; the original exception is its ``__cause__``)."""
+        own = self.randomness.active() if self.randomness is not None else contextlib.nullcontext()
         try:
-            with to_stderr():
+            with to_stderr(), own:
                 return fn(*args)
         except UserError:
             raise
@@ -182,9 +189,10 @@ class UserSystem(System):
             system = cls(robot)
             stage = "the first reset/step"
             x0 = system.sample_initial_state(np.random.default_rng(0))
-            system.reset(x0)
-            system.step((system.u_low + system.u_high) / 2)
-            stage, probed, system = "close()", system, None
+            with watch(drew := []):
+                system.reset(x0)
+                system.step((system.u_low + system.u_high) / 2)
+            stage, probed, system, cls.draws_random = "close()", system, None, drew[0]
             probed.close()
         except DescriptorError:
             raise
