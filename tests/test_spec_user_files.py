@@ -204,7 +204,7 @@ def test_a_csv_that_is_not_utf8_names_the_right_byte_and_line(tmp_path: Path) ->
 def test_a_comparison_of_constants_in_safety_needs_no_barrier_row() -> None:
     sig = {"p": 2}
     s = parse_spec("task = F[0, 3] p.x > 1\nsafety = G[0, 9] (p.x >= 0 and 2 > 1)", "t.stl", sig)
-    assert [b.label for b in s.barriers] == ["p.x >= 0 and 2 > 1"]  # one row, for p.x >= 0
+    assert [b.label for b in s.barriers] == ["p.x >= 0"]  # one row, named by its own predicate
     assert parse_spec("task = p.x > 1\nsafety = G[0, 9] (1 >= 1)", "t.stl", sig).barriers == ()
     with pytest.raises(SpecError, match="comparison of constants is false"):
         parse_spec("task = p.x > 1\nsafety = G[0, 9] (p.x >= 0 and 1 > 2)", "t.stl", sig)

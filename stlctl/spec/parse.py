@@ -27,9 +27,25 @@ MAX_SPEC_CHARS = 256 * 1024
 KEYWORDS = ("_AND", "_OR", "IMPLIES", "NOT", "IN", "UNTIL", "EVENTUALLY", "ALWAYS", "TRUE", "FALSE")
 LOOKALIKES = {"≥": "'>='", "≤": "'<='", "−": "'-'", "–": "'-'", "×": "'*'", "·": "'*'", "÷": "'/'", "∧": "'and'",
               "∨": "'or'", "¬": "'not'", "→": "'->'", "⇒": "'->'", "□": "'G'", "◇": "'F'", "◊": "'F'", "∈": "'in'",
-              "∉": "'not in'", "\xa0": "use a plain space", "\u200b": "delete it", "\u2028": "use a plain line end"}
+              "∉": "'not in'", "~": "'not'", "\xa0": "use a plain space", "\u200b": "delete it",
+              "\u2028": "use a plain line end"}
 _IFF = "(a -> b) and (b -> a) for 'a iff b'"
 MISSING_OPERATORS = {"<->": _IFF, "<=>": _IFF, "iff": _IFF, "xor": "(a or b) and not (a and b) for 'a xor b'"}
+_PAST = "stlctl has only future-time operators: state the property forward from t = 0 with F, G and U"
+_NEXT = ("next", "write F[1, 1] phi for 'phi at the next step'")
+_EDGE = ("an edge", "write (x < c) and F[1, 1] (x >= c) for 'x rises through c'")
+# Operators of other STL tools (rtamt, Breach, textbooks) that stlctl lacks: (what it is, what to write).
+# Only consulted for text that failed to parse, so a signal named X or H is still a signal.
+FOREIGN_OPERATORS = {
+    "X": _NEXT, "next": _NEXT, "H": ("historically", _PAST), "historically": ("historically", _PAST),
+    "O": ("once", _PAST), "once": ("once", _PAST), "P": ("previous", _PAST), "Y": ("previous", _PAST),
+    "prev": ("previous", _PAST), "S": ("since", _PAST), "since": ("since", _PAST),
+    "R": ("release", "write not (not a U[s, t] not b) for a R[s, t] b"),
+    "release": ("release", "write not (not a U[s, t] not b) for a R[s, t] b"),
+    "W": ("weak until", "write (a U[s, t] b) or G[0, t] a for a W[s, t] b"),
+    "rise": _EDGE, "fall": _EDGE, "alw_": ("Breach's always", "write G[a, b] phi"),
+    "ev_": ("Breach's eventually", "write F[a, b] phi"),
+}
 
 TOKEN_NAMES = {
     "RBRACK": "']'", "LBRACK": "'['", "RPAR": "')'", "LPAR": "'('", "COMMA": "','", "COLON": "':'",
@@ -128,6 +144,9 @@ def _syntax_error(exc: UnexpectedInput, text: str) -> SpecError:
     if word in MISSING_OPERATORS:  # operators of other STL tools, which stlctl spells out
         wide = Pos(pos.line, pos.col, pos.line, pos.col + len(word))
         return SpecSyntaxError(f"stlctl has no {word!r} operator", wide, f"write {MISSING_OPERATORS[word]}")
+    foreign = _foreign_operator(tok, text, pos)
+    if foreign is not None:
+        return foreign
     habit = _other_language(tok, text, expected, pos)
     if habit is not None:
         return habit
@@ -136,6 +155,33 @@ def _syntax_error(exc: UnexpectedInput, text: str) -> SpecError:
         return SpecSyntaxError(f"unexpected {str(tok)!r}: comparisons do not chain", pos,
                                "write 0 <= x and x <= 1, or x in box([0], [1])")
     return SpecSyntaxError(f"unexpected {str(tok)!r}", pos, hint)
+
+
+def _foreign_operator(tok: Token, text: str, pos: Pos) -> SpecError | None:
+    """An operator of another STL tool: infix (``a R[0, 3] b``, the culprit itself) or prefix
+    (``H[0, 3] phi``, ``next (phi)``: the name before the innermost bracket still open at the culprit,
+    which the parser took for an index or a function call)."""
+    at = tok.start_pos if tok.start_pos is not None else -1
+    if tok.type == "NAME" and str(tok) in FOREIGN_OPERATORS:
+        word, where = str(tok), Pos(pos.line, pos.col, pos.line, pos.col + len(str(tok)))
+    else:
+        depth, i = 0, at - 1
+        while i >= max(0, at - 4000) and not (depth == 0 and text[i] in "(["):
+            depth += {")": 1, "]": 1, "(": -1, "[": -1}.get(text[i], 0)
+            i -= 1
+        head = text[:i].rstrip() if i >= 0 else ""
+        j = len(head)
+        while j > 0 and (head[j - 1].isalnum() or head[j - 1] == "_") and head[j - 1].isascii():
+            j -= 1
+        word = head[j:]
+        if word not in FOREIGN_OPERATORS:
+            return None
+        line = text.count("\n", 0, j) + 1
+        col = j - text.rfind("\n", 0, j)
+        where = Pos(line, col, line, col + len(word))
+    what, hint = FOREIGN_OPERATORS[word]
+    named = f" ({what})" if what != word else ""
+    return SpecSyntaxError(f"stlctl has no {word!r} operator{named}", where, hint)
 
 
 def _other_language(tok: Token, text: str, expected: list[str], pos: Pos) -> SpecError | None:

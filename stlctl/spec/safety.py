@@ -128,6 +128,8 @@ def to_polys(e: Expr) -> list[Poly]:
         if e.op == "/":
             if b[0].degree:
                 raise NotQuadratic("division by a signal")
+            if b[0].c == 0:  # `p.x / (p.y - p.y)`: the parser folds only constants
+                raise NotQuadratic("division by an expression that is 0 for every signal")
             return [x.scale(1.0 / b[0].c) for x in a]
         if e.op == "^":
             k = b[0].c
@@ -255,10 +257,11 @@ def classify_safety(safety: Formula | None, pretty: callable | None = None) -> l
         if not isinstance(conj, Always):
             raise SafetyClassError("each safety conjunct must be G[a,b] (predicate)", conj.pos,
                                    "move reachability and timing goals into 'task'")
-        label = pretty(conj.child) if pretty else ""
         for pred in _predicates(conj.child, conj):
             if _constant_holds(pred):
                 continue  # holds for every signal: no barrier row (as 'and true')
+            # each row is named by its own predicate: `G (a and b)` gives a row for a and one for b
+            label = pretty(pred) if pretty else ""
             try:
                 if isinstance(pred, InRegion):
                     out.extend(_region_barriers(pred, conj, conj.a, conj.b, label))

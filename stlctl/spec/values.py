@@ -144,6 +144,8 @@ def binop(op: str, a: Value, b: Value, pos: Pos) -> Expr | Quantity:
                                     "every number in a spec must be real and finite") from None
         except (ZeroDivisionError, ValueError) as exc:
             raise TypeMismatchError(f"cannot compute {op!r} on these constants ({exc})", pos) from None
+    if op == "/" and is_const(y) and const_values(y)[0] == 0:  # inf or NaN at every sample, a crash in the CBF rows
+        raise TypeMismatchError("division by zero: the divisor is the constant 0", pos)
     return BinOp(op, x, y, pos=pos)
 
 

@@ -1,0 +1,89 @@
+"""Spec files nobody in the repo had tried (QA pass 2): division by a constant zero, the names of
+the CBF rows of ``G (a and b)``, and operators of other STL tools (rtamt, Breach, textbooks)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from stlctl.cli import app
+from stlctl.spec import parse_spec
+from stlctl.spec.errors import SafetyClassError, SpecSyntaxError, TypeMismatchError
+
+runner = CliRunner()
+
+
+@pytest.mark.parametrize("text,where", [
+    ("task = F[0, 3] (p.x / 0 >= 1)", (1, 17)),  # inf or NaN at every sample: was accepted
+    ("const z = 0\ntask = F[0, 3] (p.x / z >= 1)", (2, 17)),
+    ("task = F[0, 3] (norm(p / (1 - 1)) >= 1)", (1, 22)),
+    ("task = true\nsafety = G[0, 9] (p.x / 0 >= 1)", (2, 19)),  # was a ZeroDivisionError traceback
+])
+def test_division_by_a_constant_zero_is_refused_where_it_is_written(text: str, where: tuple[int, int]) -> None:
+    with pytest.raises(TypeMismatchError, match="division by zero") as info:
+        parse_spec(text, "t.stl", {"p": 2})
+    assert (info.value.pos.line, info.value.pos.col) == where
+
+
+def test_division_by_zero_in_safety_is_one_error_line_not_a_bug(tmp_path: Path) -> None:
+    spec = tmp_path / "s.stl"
+    spec.write_text("task = F[0, 3] (x >= 1)\nsafety = G[0, 9] (x / 0 >= 1)\n")
+    r = runner.invoke(app, ["check", str(spec)])
+    assert r.exit_code == 1, r.output  # was 70 (ZeroDivisionError in the safety classifier)
+    assert r.output.startswith(f"{spec}:2:19: error: division by zero")
+
+
+def test_a_divisor_that_is_zero_for_every_signal_is_no_barrier() -> None:
+    with pytest.raises(SafetyClassError, match="division by an expression that is 0 for every signal"):
+        parse_spec("task = true\nsafety = G[0, 9] (p.x / (p.y - p.y) >= 1)", "t.stl", {"p": 2})
+
+
+def test_each_barrier_row_of_a_conjunction_inside_g_is_named_by_its_own_predicate() -> None:
+    text = ("region arena = box([0, 0], [9, 9])\ntask = true\n"
+            "safety = G[0, 9] (norm(p1 - p2) >= 0.5 and p1 in arena and q.x <= 1)")
+    s = parse_spec(text, "t.stl", {"p1": 2, "p2": 2, "q": 2})
+    # each row was labelled with the whole 'a and b and c' (check's table, calibration.json, export)
+    assert [b.label for b in s.barriers] == [
+        "norm(p1 - p2) >= 0.5", "p1 in arena [0] >= 0", "p1 in arena [0] <= 9", "p1 in arena [1] >= 0",
+        "p1 in arena [1] <= 9", "q.x <= 1"]
+    assert [b.variables for b in s.barriers][-1] == (("q", 0),)
+
+
+@pytest.mark.parametrize("text,col,word,hint", [
+    ("task = historically[0:5] (x >= 3)", 8, "historically", "future-time"),
+    ("task = once[0:5] (x >= 3)", 8, "once", "future-time"),
+    ("task = H[0, 5] (x >= 3)", 8, "H", "future-time"),
+    ("task = next (x >= 3)", 8, "next", "F[1, 1]"),
+    ("task = X(x >= 3)", 8, "X", "F[1, 1]"),
+    ("task = rise(x >= 3)", 8, "rise", "F[1, 1]"),
+    ("task = alw_[0,5] (x > 3)", 8, "alw_", "G[a, b]"),
+    ("task = ev_[0,5] (x > 3)", 8, "ev_", "F[a, b]"),
+    ("task = (x >= 3) since[0:5] (y >= 1)", 17, "since", "future-time"),
+    ("task = (x >= 3) R[0, 5] (y >= 1)", 17, "R", "not (not a U[s, t] not b)"),
+    ("task = (x >= 3)\n  release[0:5] (y >= 1)", 3, "release", "not (not a U[s, t] not b)"),
+    ("task = (x >= 3) W[0, 5] (y >= 1)", 17, "W", "G[0, t] a"),
+])
+def test_operators_of_other_stl_tools_are_named(text: str, col: int, word: str, hint: str) -> None:
+    with pytest.raises(SpecSyntaxError) as info:  # was "unexpected ','" / "unexpected '>='" with no hint
+        parse_spec(text, "t.stl")
+    assert info.value.message.startswith(f"stlctl has no {word!r} operator")
+    assert info.value.pos.col == col
+    assert hint in info.value.hint
+
+
+@pytest.mark.parametrize("text", [
+    "task = F[0, 3] (X >= 1 and H >= 2 and R(1) >= 0)",  # names of signals: R( is still an unknown function
+])
+def test_signals_named_like_those_operators_are_still_signals(text: str) -> None:
+    with pytest.raises(Exception, match="unknown function 'R'"):
+        parse_spec(text, "t.stl")
+    s = parse_spec("task = F[0, 3] (X >= 1 and H >= 2 and (R >= 0) U[0, 2] (W >= 1))", "t.stl")
+    assert s.signals == {"X", "H", "R", "W"}
+
+
+def test_a_tilde_for_not_says_what_to_write() -> None:
+    with pytest.raises(SpecSyntaxError) as info:
+        parse_spec("task = G[0, 5] ~(x >= 3)", "t.stl")
+    assert info.value.hint == "write 'not' for ~"
