@@ -105,3 +105,11 @@ def find_spec(name_or_path: str | os.PathLike) -> Path | None:
         return Path(text)
     hit = spec_index().get(text)
     return hit[0] if hit else None
+
+
+def name_of_missing(path: str | os.PathLike, index: dict[str, tuple[Path, str]]) -> str | None:
+    """The name in ``index`` that a path which does not exist most likely meant: ``specs/reach_avoid.stl``
+    (the repository's path, run from elsewhere) -> ``reach_avoid``, ``specs/examples/temperature.stl``
+    -> ``examples/temperature``; None if no tail of the path names one."""
+    parts = Path(path).with_suffix("").parts
+    return next(("/".join(parts[i:]) for i in range(len(parts)) if "/".join(parts[i:]) in index), None)

@@ -22,6 +22,14 @@ def file_error(name: str | Path, message: str, hint: str = "") -> SpecError:
     return SpecError(message, hint=hint, source=Source("", str(name)))
 
 
+def _by_name(path: Path) -> str:
+    """A hint for a spec path that does not exist but names a spec found by name (``stlctl specs``)."""
+    from stlctl.resources import name_of_missing, spec_index
+
+    name = name_of_missing(path, spec_index())
+    return f"a spec named {name!r} exists ({spec_index()[name][1]}): give its name, not a path" if name else ""
+
+
 def read_spec_text(path: str | Path) -> str:
     """The text of a ``.stl`` file (UTF-8, an optional byte-order mark dropped)."""
     p = Path(path)
@@ -31,7 +39,7 @@ def read_spec_text(path: str | Path) -> str:
         with open(p, "rb") as fh:
             data = fh.read(MAX_SPEC_BYTES + 1)
     except FileNotFoundError:
-        raise file_error(p, "no such spec file") from None
+        raise file_error(p, "no such spec file", _by_name(p)) from None
     except OSError as exc:
         raise file_error(p, f"cannot read the spec: {exc.strerror or exc}") from None
     if len(data) > MAX_SPEC_BYTES:
