@@ -43,7 +43,7 @@ import torch
 import yaml
 
 from stlctl.resources import find_robot, robot_index
-from stlctl.robots.descriptor_io import non_finite, number, read_text, yaml_problem
+from stlctl.robots.descriptor_io import first_unknown, non_finite, number, read_text, yaml_problem
 from stlctl.robots.errors import DescriptorError  # defined there (no import cycles); importable from here
 from stlctl.robots.signals import MapContext, SignalDef, parse_signals
 from stlctl.robots.system import System, signal_maps, systems
@@ -174,6 +174,8 @@ class _Validator:
         for key in ("name", "description"):  # str() would turn a list into "['a', 'b']" silently
             if key in self.raw and not isinstance(self.raw[key], str):
                 raise self.err(key, f"expected a text, got {self.raw[key]!r}")
+        if "name" in self.raw and not self.raw["name"].strip():  # tables and run directories need a name
+            raise self.err("name", "expected a non-empty text (or leave `name` out: the file's name is used)")
         ctx = MapContext(self.path, states, dict(self.raw.get("params", {}) or {}),
                          {k: self.raw[k] for k in own if k in self.raw})
         validate_extra = getattr(system_cls, "validate_extra", None)
@@ -214,10 +216,14 @@ class _Validator:
             key = f"controls.{name}"
             if not isinstance(box, dict) or "low" not in box or "high" not in box:
                 raise self.err(key, "expected {low: number, high: number}")
+            if first_unknown(box, ("low", "high")) is not None:  # a typo (`hi: 3`) would be ignored silently
+                raise self.err(f"{key}.{first_unknown(box, ('low', 'high'))}", "unknown key (known: low, high)")
             lo = number(self.path, f"{key}.low", box["low"])
             hi = number(self.path, f"{key}.high", box["high"])
             if lo > hi:
                 raise self.err(key, f"low > high ({lo} > {hi})")
+            if not np.isfinite(hi - lo):  # the box's half-width and centre scale every control: they overflowed to inf
+                raise self.err(key, f"the box [{lo}, {hi}] is too wide: high - low overflows")
             low.append(lo)
             high.append(hi)
         return tuple(controls), tuple(low), tuple(high)

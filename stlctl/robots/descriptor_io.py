@@ -44,6 +44,12 @@ def non_finite(node: Any, key: str = "", seen: set[int] | None = None) -> tuple[
     return None
 
 
+def first_unknown(mapping: Any, known: set[str] | tuple[str, ...]) -> Any:
+    """The first key of ``mapping`` (sorted, YAML keys may be numbers) that is not in ``known``, or None."""
+    unknown = sorted(set(mapping) - set(known), key=str)
+    return unknown[0] if unknown else None
+
+
 def number(path: Path, key: str, value: Any) -> float:
     if isinstance(value, bool):
         raise DescriptorError(path, key, f"expected a number, got {value!r}")

@@ -36,6 +36,7 @@ import pybullet as p
 import torch
 
 from stlctl.robots.descriptor import DescriptorError
+from stlctl.robots.descriptor_io import first_unknown
 from stlctl.robots.ground_scene import Region, parse_region, render_topdown, scene_regions
 from stlctl.robots.system import SignalFn, System, direct_client, register_signal_map, register_system
 
@@ -44,6 +45,7 @@ WHEEL_RADIUS = 0.036        # m, create2.yaml geometry.wheel_radius
 WHEEL_SEPARATION = 0.235    # m, geometry.wheel_separation
 BODY_RADIUS = 0.17425       # m, geometry.footprint_radius (base_diameter / 2)
 REST_Z = 0.021              # base_link origin above the ground with the wheels resting (0.036 - 0.015)
+INIT_KEYS, START_KEYS = ("robots", "min_separation"), ("region", "box", "heading_deg")
 DEFAULT_PARAMS = {"wheel_torque": 0.3, "wheel_friction": 1.0, "caster_friction": 0.0, "body_friction": 0.5}
 _COLOURS = ((0.90, 0.20, 0.20), (0.20, 0.35, 0.90), (0.95, 0.70, 0.10), (0.20, 0.70, 0.30),
             (0.60, 0.30, 0.80))
@@ -75,6 +77,9 @@ def _starts(robot: Any, regions: dict[str, Region], n: int) -> list[tuple[Region
         if not isinstance(e, dict) or len({"region", "box"} & set(e)) != 1:
             raise DescriptorError(robot.path, key,
                                   "expected {region: NAME} or {box: {lo, hi}}, and heading_deg")
+        if first_unknown(e, START_KEYS) is not None:  # a misspelt heading_deg would be ignored silently
+            raise DescriptorError(robot.path, f"{key}.{first_unknown(e, START_KEYS)}",
+                                  f"unknown key (known: {', '.join(START_KEYS)})")
         if "region" in e:
             if not isinstance(e["region"], str) or e["region"] not in regions:
                 raise DescriptorError(robot.path, f"{key}.region", f"unknown scene region {e['region']!r} "
@@ -119,6 +124,12 @@ class Fleet(System):
     def _parse(robot: Any) -> tuple[int, Region | None, dict[str, Region], list[tuple[Region, float, float]],
                                     float, dict[str, float]]:
         n = robot_count(robot)
+        if (bad := first_unknown(robot.init, INIT_KEYS)) is not None:  # e.g. low/high, which a fleet never reads
+            raise DescriptorError(robot.path, f"init.{bad}", f"unknown key for a fleet (known: {', '.join(INIT_KEYS)})")
+        for i, (a, b) in enumerate(robot.sincos_pairs):  # only a heading's (sin, cos) lies on the unit circle
+            if a % 4 != 2 or b != a + 1:
+                raise DescriptorError(robot.path, f"structure.sincos[{i}]", f"{[a, b]} is not a robot's (sin, "
+                                      f"cos) pair: those are [4k + 2, 4k + 3], k = 0..{n - 1}")
         arena, regions = scene_regions(robot)
         starts = _starts(robot, regions, n)
         sep = robot.init.get("min_separation", 2 * BODY_RADIUS + 0.05)

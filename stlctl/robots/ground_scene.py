@@ -88,6 +88,9 @@ def parse_region(path: Path, key: str, name: str, spec: Any) -> Region:
 def scene_regions(robot: Any) -> tuple[Region | None, dict[str, Region]]:
     """The descriptor's ``scene.arena`` (or None) and ``scene.regions`` as :class:`Region` objects."""
     scene = robot.scene or {}
+    unknown = sorted(set(scene) - {"arena", "regions"}, key=str)
+    if unknown:  # a misspelt `region:` would leave the scene without its regions, silently
+        raise DescriptorError(robot.path, f"scene.{unknown[0]}", "unknown scene key (known: arena, regions)")
     arena = parse_region(robot.path, "scene.arena", "arena", scene["arena"]) if "arena" in scene else None
     if arena is not None and arena.kind != "box":
         raise DescriptorError(robot.path, "scene.arena", "the arena must be a box {lo, hi}")

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from stlctl.robots.descriptor import DescriptorError
+from stlctl.robots.descriptor_io import first_unknown
 from stlctl.robots.system import System, register_system
 
 
@@ -61,6 +62,9 @@ class PointMass(System):
                                   f"point_mass needs 2 controls [ax, ay], got {robot.n_control}")
         if not {"low", "high"} <= set(robot.init):  # else a KeyError when the first start is drawn
             raise DescriptorError(robot.path, "init", "expected {low: [...], high: [...]}")
+        if first_unknown(robot.init, ("low", "high")) is not None:  # sampled on low/high: another key is ignored
+            raise DescriptorError(robot.path, f"init.{first_unknown(robot.init, ('low', 'high'))}",
+                                  "unknown key for system point_mass (known: low, high)")
         unknown = sorted(set(robot.params) - {"damping"}, key=str)
         if unknown:
             raise DescriptorError(robot.path, f"params.{unknown[0]}",

@@ -26,6 +26,10 @@ from stlctl.robots.system import SignalFn, SignalMap
 
 ErrFn = Callable[[str, str], Exception]  # (key, message) -> the error to raise
 NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")  # a name in the spec grammar (spec/grammar.lark)
+# The words spec/grammar.lark reads as operators, never as names: a signal called `F` or `in` could
+# never be mentioned by a spec (tests/test_descriptor_strict.py checks the parser agrees).
+SPEC_KEYWORDS = ("and", "or", "not", "implies", "in", "U", "until", "F", "eventually", "G", "always",
+                 "true", "false")
 
 
 @dataclass(frozen=True)
@@ -71,10 +75,19 @@ def parse_signals(sigs: Any, ctx: MapContext, maps: Mapping[str, SignalMap], err
         if not isinstance(name, str) or not NAME.fullmatch(name):
             raise err(key, f"{name!r} is not a name a spec can use (letters, digits and _, not starting "
                       "with a digit)")
+        if name in SPEC_KEYWORDS:
+            raise err(key, f"{name!r} is a keyword of the spec language, so no spec could name this signal; "
+                      "rename it")
         if not isinstance(spec, dict) or len(set(spec) & {"state", "slice", "map"}) != 1:
             raise err(key, "expected exactly one of {state: [names]}, {slice: [start, stop]}, {map: NAME}")
+        kind = "state" if "state" in spec else "slice" if "slice" in spec else "map"
+        if kind != "map" and set(spec) != {kind}:  # a map's other keys are its arguments; here they would be ignored
+            extra = sorted(set(spec) - {kind}, key=str)[0]
+            raise err(f"{key}.{extra}", f"unknown key for a {{{kind}: ...}} signal (only a map takes arguments)")
         if "state" in spec:
             comps = spec["state"] if isinstance(spec["state"], list) else [spec["state"]]
+            if not comps:
+                raise err(f"{key}.state", "expected a non-empty list of state names")
             bad = [c for c in comps if c not in states]
             if bad:
                 raise err(f"{key}.state", f"unknown state {bad[0]!r} (states: {', '.join(states)})")
@@ -82,7 +95,8 @@ def parse_signals(sigs: Any, ctx: MapContext, maps: Mapping[str, SignalMap], err
             out[name] = SignalDef(name, len(idx), index_fn(idx), f"state[{', '.join(comps)}]")
         elif "slice" in spec:
             sl = spec["slice"]
-            if (not isinstance(sl, list) or len(sl) != 2 or not all(isinstance(v, int) for v in sl)
+            if (not isinstance(sl, list) or len(sl) != 2
+                    or not all(isinstance(v, int) and not isinstance(v, bool) for v in sl)
                     or not 0 <= sl[0] < sl[1] <= len(states)):
                 raise err(f"{key}.slice", f"expected [start, stop] with 0 <= start < stop <= {len(states)}")
             idx = list(range(sl[0], sl[1]))

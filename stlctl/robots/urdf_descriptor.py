@@ -29,6 +29,7 @@ import torch
 import yaml
 
 from stlctl.robots.arm_scene import check_scene
+from stlctl.robots.descriptor_io import first_unknown
 from stlctl.robots.signals import MapContext
 from stlctl.robots.system import SignalFn, SignalMap
 from stlctl.robots.urdf import Kinematics, UrdfError, UrdfModel, parse_urdf, tilt_from_down
@@ -181,6 +182,8 @@ def _arg_vector(key: str, value: Any) -> np.ndarray:
 
 
 def _link(kin: Kinematics, link: Any) -> str:
+    if link is None:
+        raise ValueError(f"missing `link` (which link the signal is on; links: {', '.join(kin.model.links)})")
     if not isinstance(link, str) or link not in kin.model.links:
         raise ValueError(f"unknown link {link!r} (links: {', '.join(kin.model.links)})")
     return link
@@ -236,4 +239,10 @@ def check_descriptor(robot: Any) -> None:
                              f"{name} [{j.lower}, {j.upper}]")
     if not {"low", "high"} <= set(robot.init):
         raise _error(path, "init", "expected {low: [...], high: [...]}")
+    if first_unknown(robot.init, ("low", "high")) is not None:  # sampled on low/high: another key is ignored
+        raise _error(path, f"init.{first_unknown(robot.init, ('low', 'high'))}",
+                     "unknown key for system urdf (known: low, high)")
+    if robot.sincos_pairs:  # the model would put two joint angles (or rates) on the unit circle
+        raise _error(path, "structure.sincos", "an arm's state is joint positions and velocities, "
+                     "never (sin, cos) pairs; leave `structure` out")
     check_scene(robot.scene, lambda key, msg: _error(path, key, msg))
