@@ -127,6 +127,8 @@ class STLEnv(_Base):
         if render_mode not in (None, "rgb_array"):
             raise UserError(f"stlctl.gym: render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.stl_spec, self.robot, self.reward_kind, self.render_mode = spec, robot, reward, render_mode
+        # frames come one per control period: RecordVideo and gymnasium's checker read the rate here
+        self.metadata = {**self.metadata, "render_fps": 1.0 / float(robot.dt)}
         self.steps = spec.horizon if steps is None else int(steps)
         self.dtype, self.size = np.dtype(dtype), size
         self.observation_space = spaces.Box(-np.inf, np.inf, (robot.n_state,), dtype=self.dtype)

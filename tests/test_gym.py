@@ -163,6 +163,21 @@ def test_rgb_array_render_and_a_system_that_cannot_draw() -> None:
         env.render()
 
 
+def test_render_fps_is_one_frame_per_control_period() -> None:
+    """RecordVideo writes at metadata["render_fps"] (30 without it: a 3 Hz robot's video 10x too fast);
+    check_env warned "No render fps was declared"."""
+    env = stl_gym.make(ROOT / "specs" / "reach_avoid.stl", "unicycle", render_mode="rgb_array", size=(48, 36))
+    assert env.metadata["render_fps"] == pytest.approx(1 / float(env.robot.dt)) == pytest.approx(3.0)
+    assert "render_fps" not in stl_gym.STLEnv.metadata  # per robot, not one rate for all
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env)
+    assert not [w for w in caught if "render fps" in str(w.message)]
+    env.close()
+
+
 def test_a_users_own_system_is_an_env_too() -> None:
     env = stl_gym.make(EXAMPLE / "two_link_reach.stl", EXAMPLE / "two_link.yaml", reward="dense")
     check_env(env, skip_render_check=True)
