@@ -87,3 +87,15 @@ def test_a_tilde_for_not_says_what_to_write() -> None:
     with pytest.raises(SpecSyntaxError) as info:
         parse_spec("task = G[0, 5] ~(x >= 3)", "t.stl")
     assert info.value.hint == "write 'not' for ~"
+
+
+@pytest.mark.parametrize("text,where", [
+    ("", (1, 1)), ("# only a comment\n", (1, 1)), ("\nconst a = 1   # a note\n\n", (2, 12)),
+])
+def test_a_spec_with_neither_task_nor_safety_has_a_line_and_column(tmp_path: Path, text: str, where) -> None:  # noqa: ANN001
+    spec = tmp_path / "e.stl"
+    spec.write_text(text)
+    r = runner.invoke(app, ["check", str(spec)])
+    assert r.exit_code == 1
+    # was "e.stl: error: ..." with no line:col, unlike every other spec error
+    assert r.output.startswith(f"{spec}:{where[0]}:{where[1]}: error: the spec defines neither 'task' nor 'safety'")

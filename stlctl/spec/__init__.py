@@ -11,10 +11,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from stlctl.spec.ast import Ball, Box, Formula, Pos, horizon, make_and, regions_used, signals_used
-from stlctl.spec.errors import HorizonTooLongError, SafetyClassError, Source, SpecError, TypeMismatchError
+from stlctl.spec.ast import Ball, Box, Formula, horizon, make_and, regions_used, signals_used
+from stlctl.spec.errors import (
+    HorizonTooLongError,
+    SafetyClassError,
+    Source,
+    SpecError,
+    TypeMismatchError,
+    normalize_newlines,
+)
 from stlctl.spec.files import check_dt, read_spec_text
-from stlctl.spec.parse import parse_text
+from stlctl.spec.parse import end_pos, parse_text
 from stlctl.spec.pretty import formula_text, spec_source
 from stlctl.spec.safety import Barrier, classify_safety
 
@@ -77,7 +84,8 @@ def parse_spec(text: str, name: str = "<spec>", signals: dict[str, int] | None =
     dt = check_dt(dt, name)
     parsed = parse_text(text, name, signals, dt, signal_origin)
     if parsed.task is None and parsed.safety is None:
-        raise TypeMismatchError("the spec defines neither 'task' nor 'safety'", Pos(),
+        # located after the last code (1:1 in an empty file), so the message has file:line:col like any other
+        raise TypeMismatchError("the spec defines neither 'task' nor 'safety'", end_pos(normalize_newlines(text)),
                                 "add a line like: task = F[0, 10] (p in goal)").with_source(source)
     formula = make_and([f for f in (parsed.task, parsed.safety) if f is not None])
     try:

@@ -21,7 +21,7 @@ from stlctl.spec.builder import Builder, ParsedSpec, fmt_dt
 from stlctl.spec.errors import ShapeError, Source, SpecError, SpecSyntaxError, normalize_newlines
 from stlctl.spec.terms import mpos, tpos
 
-__all__ = ["MAX_SPEC_CHARS", "ParsedSpec", "fmt_dt", "parse_text"]
+__all__ = ["MAX_SPEC_CHARS", "ParsedSpec", "end_pos", "fmt_dt", "parse_text"]
 
 MAX_SPEC_CHARS = 256 * 1024
 KEYWORDS = ("_AND", "_OR", "IMPLIES", "NOT", "IN", "UNTIL", "EVENTUALLY", "ALWAYS", "TRUE", "FALSE")
@@ -99,7 +99,7 @@ def parse_text(text: str, name: str = "<spec>", signals: dict[str, int] | None =
         raise SpecError("the spec nests too deeply to read", Pos()).with_source(source) from None
 
 
-def _end_pos(text: str) -> Pos:
+def end_pos(text: str) -> Pos:
     """Just after the last code on the last line that has any (comments are not code)."""
     lines = [line.split("#", 1)[0].rstrip() for line in text.split("\n")]
     n = max((i for i, line in enumerate(lines, 1) if line), default=1)
@@ -121,14 +121,14 @@ def _syntax_error(exc: UnexpectedInput, text: str) -> SpecError:
             hint = "a statement needs no ';': the next one starts with const, region, let, task or safety"
         return SpecSyntaxError(f"unexpected character {char!r}", pos, hint)
     if isinstance(exc, UnexpectedEOF):
-        return SpecSyntaxError("the file ends in the middle of a statement", _end_pos(text))
+        return SpecSyntaxError("the file ends in the middle of a statement", end_pos(text))
     assert isinstance(exc, UnexpectedToken)
     tok = exc.token
     expected = sorted(exc.expected)
     shown = [TOKEN_NAMES.get(t, t.lower()) for t in expected if not t.startswith("__")]
     hint = "expected " + ", ".join(dict.fromkeys(shown)) if shown else ""
     if tok.type == "$END":
-        return SpecSyntaxError("the file ends in the middle of a statement", _end_pos(text), hint)
+        return SpecSyntaxError("the file ends in the middle of a statement", end_pos(text), hint)
     prev = _previous_token(exc)
     if "LBRACK" in expected and prev is not None and prev.type in ("EVENTUALLY", "ALWAYS", "UNTIL"):
         return SpecSyntaxError(f"'{prev}' needs a time interval", tpos(prev),
