@@ -15,12 +15,17 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from stlctl.errors import UserError
 from stlctl.robots.descriptor import RobotSpec
 from stlctl.robots.system import System
 from stlctl.safety import BarrierRows
 from stlctl.spec import Barrier
 
 Stop = Callable[[np.ndarray, int], bool]  # (state, step) -> end the run here
+
+
+class SimulationError(UserError):
+    """A system returned a NaN or infinite state: its descriptor asks more than it can integrate."""
 
 
 class Nominal(Protocol):
@@ -115,6 +120,7 @@ def run_episode(system: System, x0: np.ndarray, steps: int, agent: Agent, stop: 
     if seed is not None:
         system.seed_run(seed)
     x = system.reset(np.asarray(x0, dtype=np.float64))
+    _check_finite(system, x, x0, 0, None)
     agent.reset()
     states, controls = [x], []
     ep = Episode(np.empty(0), np.empty(0))
@@ -129,6 +135,7 @@ def run_episode(system: System, x0: np.ndarray, steps: int, agent: Agent, stop: 
             ep.filter_infos.append(info["filter"])
         u = system.clip(u)
         x = system.step(u)
+        _check_finite(system, x, x0, t + 1, u)
         states.append(x)
         controls.append(u)
     else:
@@ -137,3 +144,18 @@ def run_episode(system: System, x0: np.ndarray, steps: int, agent: Agent, stop: 
     ep.states = np.asarray(states)
     ep.controls = np.asarray(controls).reshape(len(controls), system.robot.n_control)
     return ep
+
+
+def _check_finite(system: System, x: np.ndarray, x0: np.ndarray, t: int, u: np.ndarray | None) -> None:
+    """A state with NaN or inf ends the command naming the robot: the simulation diverged (a huge dt,
+    control box or initial speed). Kept, it was blamed on the run's data file ("remove the file and
+    resume", which diverges again) or on the model's transitions."""
+    if np.all(np.isfinite(x)):
+        return
+    robot = system.robot
+    fmt = dict(precision=4, threshold=12, max_line_width=10_000)
+    after = f"at step {t} (after the control {np.array2string(np.asarray(u), **fmt)})" if u is not None else "at reset"
+    raise SimulationError(
+        f"{robot.path}: robot {robot.name}: the simulation reached a non-finite state "
+        f"{np.array2string(np.asarray(x), **fmt)} {after}, in a run from {np.array2string(np.asarray(x0), **fmt)}; "
+        "the descriptor's dt, substeps, controls or init are too large for it to integrate")
