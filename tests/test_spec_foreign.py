@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 
 from stlctl.cli import app
 from stlctl.spec import parse_spec
-from stlctl.spec.errors import SafetyClassError, SpecSyntaxError, TypeMismatchError
+from stlctl.spec.errors import IntervalError, SafetyClassError, SpecSyntaxError, TypeMismatchError
 
 runner = CliRunner()
 
@@ -99,3 +99,19 @@ def test_a_spec_with_neither_task_nor_safety_has_a_line_and_column(tmp_path: Pat
     assert r.exit_code == 1
     # was "e.stl: error: ..." with no line:col, unlike every other spec error
     assert r.output.startswith(f"{spec}:{where[0]}:{where[1]}: error: the spec defines neither 'task' nor 'safety'")
+
+
+@pytest.mark.parametrize("text,col", [
+    ("task = F[0, 1rad] (x >= 1)", 13),  # was F[0, 1]: an angle folds to a plain number, read as steps
+    ("task = F[0deg, 3] (x >= 1)", 10),
+    ("task = (x >= 1deg) U[0, 2 * 1rad] (x <= 30deg)", 29),
+])
+def test_an_angle_is_no_interval_bound(text: str, col: int) -> None:
+    with pytest.raises(IntervalError, match=r"cannot be an angle \(deg, rad\)") as info:
+        parse_spec(text, "t.stl")
+    assert info.value.pos.col == col
+
+
+def test_angles_outside_intervals_are_still_radians() -> None:
+    s = parse_spec("task = F[0, 3] (x >= 1rad) and G[1, 2] (x <= 90deg)", "t.stl")
+    assert s.text() == "F[0, 3] x >= 1 and G[1, 2] x <= 1.5707963267948966"

@@ -79,6 +79,7 @@ class Builder(TermRules):
         self.env: dict[str, tuple[str, Any, Pos]] = {}
         self.defined_at: dict[str, Pos] = {}  # every const/region/let name of the file: its first definition
         self.out = ParsedSpec()
+        self.angles: list[Pos] = []  # where each deg/rad literal is, to refuse one in an interval bound
 
     def transform(self, tree: Tree) -> Any:
         # Names defined anywhere in the file, so that a use above its definition (or inside it) is
@@ -193,6 +194,10 @@ class Builder(TermRules):
 
     def interval(self, meta: Any, ch: list[Any]) -> tuple[int, int]:
         pos = mpos(meta)
+        for a in self.angles:  # `F[0, 1rad]` would be 1 step: an angle folds to a plain number
+            if (pos.line, pos.col) <= (a.line, a.col) and (a.end_line, a.end_col) <= (pos.end_line, pos.end_col):
+                raise IntervalError("an interval bound cannot be an angle (deg, rad)", a,
+                                    "bounds are steps (plain numbers) or durations (s, ms)")
         lo, hi = self._steps(ch[1], pos), self._steps(ch[3], pos)
         if lo > hi:
             raise IntervalError(f"the interval [{lo}, {hi}] (steps) is empty: its lower bound exceeds the upper",

@@ -62,6 +62,7 @@ class TermRules(Transformer_NonRecursive):
     signals: dict[str, int] | None
     signal_origin: str
     out: Any
+    angles: list[Pos]
 
     def binop(self, meta: Any, ch: list[Any]) -> Expr:
         op = "^" if str(ch[1]) == "**" else str(ch[1])
@@ -90,10 +91,9 @@ class TermRules(Transformer_NonRecursive):
     def quantity(self, meta: Any, ch: list[Any]) -> Any:
         unit, pos = str(ch[1]), mpos(meta)
         value = finite_literal(ch[0], pos)
-        if unit == "deg":
-            return Num(math.radians(value), pos=pos)
-        if unit == "rad":
-            return Num(value, pos=pos)
+        if unit in ("deg", "rad"):
+            self.angles.append(pos)
+            return Num(math.radians(value) if unit == "deg" else value, pos=pos)
         return V.Quantity(value / 1000.0 if unit == "ms" else value, pos)
 
     def true(self, meta: Any, ch: list[Any]) -> BoolConst:
