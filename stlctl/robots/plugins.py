@@ -59,6 +59,9 @@ def system_class(name: object, descriptor: Path | str, search_dir: Path | str | 
     """
     registry = systems()
     if isinstance(name, str) and name in registry:
+        if ":" in name:  # a user's class an earlier descriptor registered: is it this descriptor's module too?
+            where = Path(search_dir) if search_dir is not None else Path(descriptor).parent
+            _not_shadowed(name.partition(":")[0].strip().split(".")[0], where.resolve(), descriptor)
         return registry[name]
     if not isinstance(name, str) or not name.strip():
         raise _err(descriptor, f"expected a system name or 'package.module:ClassName', got {name!r}")
@@ -103,6 +106,7 @@ def import_class(target: str, directory: Path, descriptor: Path | str) -> object
                 else f"'{parts[-1]}:{attr}' with its directory on PYTHONPATH")
         raise _err(descriptor, f"{target!r} names a file; name the module instead: {hint} (a module is looked for "
                    "in the descriptor's directory, then on sys.path)")
+    _not_shadowed(module_name.split(".")[0], directory, descriptor)
     added = str(directory) not in sys.path
     if added:
         sys.path.insert(0, str(directory))
@@ -126,6 +130,34 @@ def import_class(target: str, directory: Path, descriptor: Path | str) -> object
             raise _err(descriptor, f"module {module_name!r} ({where}) has no attribute {attr!r}")
         obj = getattr(obj, part)
     return obj
+
+
+def _not_shadowed(top: str, directory: Path, descriptor: Path | str) -> None:
+    """Refuse a module next to the descriptor that Python would not import because a module of that
+    name is already imported from elsewhere (another robot's ``dynamics.py``, the standard library's
+    ``random``): the class would silently come from the other file. The same code (a run directory's
+    copy of the module) is fine."""
+    mine = next((p for p in (directory / f"{top}.py", directory / top) if p.is_file() or (p / "__init__.py").is_file()),
+                None)
+    loaded = sys.modules.get(top)
+    if mine is None or loaded is None:
+        return
+    where = getattr(loaded, "__file__", None)
+    theirs = None if where is None else Path(where) if mine.suffix == ".py" else Path(where).parent
+    if theirs is not None and (theirs.resolve() == mine.resolve() or _same_code(mine, theirs)):
+        return
+    raise _err(descriptor, f"{mine} cannot be imported: this process already has a module {top!r} "
+               f"({theirs or 'built into Python'}) and Python imports a module once per process; give your "
+               "module another name")
+
+
+def _same_code(a: Path, b: Path) -> bool:
+    """Whether two module files, or two package directories' ``.py`` files, hold the same bytes."""
+    if a.is_file() or b.is_file():
+        return a.is_file() and b.is_file() and a.read_bytes() == b.read_bytes()
+    files_a = sorted(p.relative_to(a) for p in a.rglob("*.py"))
+    return files_a == sorted(p.relative_to(b) for p in b.rglob("*.py")) and all(
+        (a / f).read_bytes() == (b / f).read_bytes() for f in files_a)
 
 
 def copy_user_modules(descriptor: Path, dest: Path) -> list[Path]:

@@ -1,0 +1,93 @@
+"""A user's module whose name Python has already imported from another file: two robots in two folders
+with a ``plant.py`` each, a ``random.py`` next to the descriptor. Python imports a module once per
+process, so the second descriptor's class silently came from the first file (the other robot's
+dynamics). It is refused, naming both files; the same code again (a run directory's copy) is fine."""
+
+from __future__ import annotations
+
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from stlctl.robots import system as system_mod
+from stlctl.robots.descriptor import load_robot
+from stlctl.robots.errors import DescriptorError
+
+PLANT = """
+import numpy as np
+
+class Plant:
+    def __init__(self, robot):
+        pass
+    def reset(self, x0):
+        self.x = np.array(x0, dtype=float)
+    def step(self, u):
+        self.x = self.x {sign} 0.1 * u
+        return self.x
+"""
+DESCRIPTOR = """
+system: "{module}:Plant"
+dt: 0.1
+state: [x]
+controls:
+  u: {{low: -1, high: 1}}
+init: {{low: [0], high: [0]}}
+signals:
+  x: {{state: [x]}}
+"""
+MODULE = "qa_plant_shared_name"
+
+
+@pytest.fixture(autouse=True)
+def _clean():
+    saved = system_mod.systems()
+    sys.modules.pop(MODULE, None)
+    yield
+    system_mod._SYSTEMS.clear()
+    system_mod._SYSTEMS.update(saved)
+    sys.modules.pop(MODULE, None)
+
+
+def robot_dir(root: Path, name: str, sign: str, module: str = MODULE, package: bool = False) -> Path:
+    d = root / name
+    d.mkdir()
+    if package:
+        (d / module).mkdir()
+        (d / module / "__init__.py").write_text(PLANT.format(sign=sign))
+    else:
+        (d / f"{module}.py").write_text(PLANT.format(sign=sign))
+    (d / "robot.yaml").write_text(DESCRIPTOR.format(module=module))
+    return d / "robot.yaml"
+
+
+def one_step(path: Path) -> float:
+    system = load_robot(path).make_system()
+    system.reset(np.zeros(1))
+    return float(system.step(np.ones(1))[0])
+
+
+@pytest.mark.parametrize("package", [False, True])
+def test_a_second_module_of_the_same_name_is_refused(tmp_path: Path, package: bool) -> None:
+    a, b = robot_dir(tmp_path, "a", "+", package=package), robot_dir(tmp_path, "b", "-", package=package)
+    assert one_step(a) == pytest.approx(0.1)
+    with pytest.raises(DescriptorError, match=r"b/qa_plant_shared_name(\.py)? cannot be imported: this process "
+                       r"already has a module 'qa_plant_shared_name' \(.*a/qa_plant_shared_name"):
+        one_step(b)  # was 0.1: robot a's dynamics
+    assert one_step(a) == pytest.approx(0.1)
+
+
+def test_the_same_code_in_another_folder_is_fine(tmp_path: Path) -> None:
+    a = robot_dir(tmp_path, "a", "+")
+    copy = tmp_path / "run"
+    shutil.copytree(a.parent, copy)  # as a run directory holds the descriptor and the module
+    assert one_step(a) == one_step(copy / "robot.yaml") == pytest.approx(0.1)
+
+
+def test_a_module_named_as_the_standard_librarys_is_refused(tmp_path: Path) -> None:
+    path = robot_dir(tmp_path, "a", "+", module="random")
+    with pytest.raises(DescriptorError, match=r"random\.py cannot be imported: this process already has a module "
+                       r"'random' \(.*random\.py\).*give your module another name"):
+        load_robot(path)  # was: module 'random' (/usr/lib/python3.11/random.py) has no attribute 'Plant'
