@@ -31,6 +31,32 @@ def test_plain_progress_lines_at_most_every_ten_seconds() -> None:
     assert out[-1].endswith("cycle 1: policy: done 10/10") and out[-1].startswith("[  1:00]")
 
 
+def test_a_phase_an_error_ends_is_stopped_not_done(tmp_path: Path) -> None:
+    """A user's system that fails in its second run: the log said "initial data ...: done 1/8" above the
+    error, as if the phase had finished."""
+    (tmp_path / "qa_progress_failing.py").write_text(
+        "import numpy as np\n"
+        "class Failing:\n"
+        "    calls = 0\n"
+        "    def __init__(self, robot): pass\n"
+        "    def reset(self, x0): self.x = np.array(x0, dtype=float)\n"
+        "    def step(self, u):\n"
+        "        Failing.calls += 1\n"
+        "        if Failing.calls > 30: raise RuntimeError('motor fault')\n"
+        "        self.x = self.x + 0.1 * u\n"
+        "        return self.x\n")
+    (tmp_path / "failing.yaml").write_text(
+        'system: "qa_progress_failing:Failing"\ndt: 0.1\nstate: [x]\ncontrols:\n  u: {low: -1, high: 1}\n'
+        "init: {low: [0], high: [0]}\nsignals:\n  x: {state: [x]}\n")
+    (tmp_path / "spec.stl").write_text("task = F[0, 20] (x >= 0.5)\n")
+    r = run("train", tmp_path / "spec.stl", "--robot", tmp_path / "failing.yaml", "--run", tmp_path / "run",
+            "--cycles", "1", *TINY)
+    assert r.exit_code == 1 and "motor fault" in r.output, r.output
+    lines = [ln for ln in r.output.splitlines() if "initial data" in ln]
+    assert lines[-1].endswith("initial data (random controls): stopped 1/8"), r.output
+    assert not [ln for ln in lines if ": done" in ln]
+
+
 def test_tensorboard_gets_the_same_curves(tmp_path: Path) -> None:
     pytest.importorskip("tensorboard")
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator

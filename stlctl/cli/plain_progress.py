@@ -33,15 +33,16 @@ class PlainProgress:
         extra = f" ({t['status']})" if t["status"] else ""
         return (f"{t['done']}/{t['total']}" if t["total"] else str(t["done"])) + extra
 
-    def _finish(self, t: dict) -> None:
+    def _finish(self, t: dict, word: str = "done") -> None:
         if t in self._open:
             self._open.remove(t)
-            self._line(f"{t['label']}: done {self._count(t)}")
+            self._line(f"{t['label']}: {word} {self._count(t)}")
 
-    def close(self) -> None:
-        """Report every phase still open as done."""
+    def close(self, stopped: bool = False) -> None:
+        """Report every phase still open as done, or as ``stopped`` when an error or Ctrl-C ended it
+        (a log read later must not say ``initial data: done 1/6`` above the error)."""
         for t in list(self._open):
-            self._finish(t)
+            self._finish(t, "stopped" if stopped else "done")
 
     def task(self, label: str, total: int | None) -> Callable[..., None]:
         self.close()

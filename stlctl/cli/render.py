@@ -50,8 +50,10 @@ def progress_bars() -> Iterator[Any]:
         plain = PlainProgress(sys.stderr)
         try:
             yield plain
-        finally:
-            plain.close()
+        except BaseException:
+            plain.close(stopped=True)
+            raise
+        plain.close()
         return
     from rich.progress import (
         BarColumn,
