@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 
 from stlctl.cli import app
 from stlctl.spec import parse_spec
-from stlctl.spec.errors import IntervalError, SafetyClassError, SpecSyntaxError, TypeMismatchError
+from stlctl.spec.errors import IntervalError, SafetyClassError, SpecError, SpecSyntaxError, TypeMismatchError
 
 runner = CliRunner()
 
@@ -115,3 +115,29 @@ def test_an_angle_is_no_interval_bound(text: str, col: int) -> None:
 def test_angles_outside_intervals_are_still_radians() -> None:
     s = parse_spec("task = F[0, 3] (x >= 1rad) and G[1, 2] (x <= 90deg)", "t.stl")
     assert s.text() == "F[0, 3] x >= 1 and G[1, 2] x <= 1.5707963267948966"
+
+
+@pytest.mark.parametrize("text,col,message,hint", [
+    ("task = F[0, 2sec] (x <= 2)", 14, "unknown unit 'sec'", "write 2s"),  # was "unexpected 'sec'" and 20 tokens
+    ("task = F[0, 300 msec] (x <= 2)", 17, "unknown unit 'msec'", "write 300ms"),
+    ("task = G[0, 3] (h <= 45 degrees)", 25, "unknown unit 'degrees'", "write 45deg"),
+    ("task = F[0, 2 min] (x <= 2)", 15, "unknown unit 'min'", "the units are s and ms"),
+    ("task = G[0, 3] (x <= 2m)", 23, "unknown unit 'm'", "plain number in SI units"),
+    ("task = G[0, 3] (2 x <= 2)", 19, "unexpected 'x' after the number 2", "write 2 * x for a product"),
+])
+def test_a_name_after_a_number_is_called_a_unit_or_a_missing_product(text: str, col: int, message: str,
+                                                                     hint: str) -> None:
+    with pytest.raises(SpecSyntaxError) as info:
+        parse_spec(text, "t.stl")
+    assert info.value.message == message
+    assert info.value.pos.col == col
+    assert hint in info.value.hint
+
+
+def test_degree_sign_and_pi_say_what_to_write() -> None:
+    with pytest.raises(SpecSyntaxError) as info:
+        parse_spec("task = G[0, 3] (h <= 45°)", "t.stl")
+    assert info.value.hint == "write 'deg' (45deg) for °"
+    with pytest.raises(SpecError) as info:
+        parse_spec("task = G[0, 3] (h <= pi / 4)", "t.stl", {"h": 1})
+    assert "no built-in pi: write 'const pi = 3.141592653589793'" in info.value.hint

@@ -27,10 +27,16 @@ MAX_SPEC_CHARS = 256 * 1024
 KEYWORDS = ("_AND", "_OR", "IMPLIES", "NOT", "IN", "UNTIL", "EVENTUALLY", "ALWAYS", "TRUE", "FALSE")
 LOOKALIKES = {"≥": "'>='", "≤": "'<='", "−": "'-'", "–": "'-'", "×": "'*'", "·": "'*'", "÷": "'/'", "∧": "'and'",
               "∨": "'or'", "¬": "'not'", "→": "'->'", "⇒": "'->'", "□": "'G'", "◇": "'F'", "◊": "'F'", "∈": "'in'",
-              "∉": "'not in'", "~": "'not'", "\xa0": "use a plain space", "\u200b": "delete it",
+              "∉": "'not in'", "~": "'not'", "°": "'deg' (45deg)", "\xa0": "use a plain space", "\u200b": "delete it",
               "\u2028": "use a plain line end"}
 _IFF = "(a -> b) and (b -> a) for 'a iff b'"
 MISSING_OPERATORS = {"<->": _IFF, "<=>": _IFF, "iff": _IFF, "xor": "(a or b) and not (a and b) for 'a xor b'"}
+# Units written another way, and what stlctl calls them; other units that have no stlctl spelling.
+UNIT_SPELLINGS = {"sec": "s", "secs": "s", "second": "s", "seconds": "s", "msec": "ms", "msecs": "ms",
+                  "millisecond": "ms", "milliseconds": "ms", "degree": "deg", "degrees": "deg", "radian": "rad",
+                  "radians": "rad"}
+OTHER_UNITS = ("min", "mins", "minute", "minutes", "h", "hr", "hour", "hours", "us", "ns", "m", "cm", "mm", "km",
+               "kg", "n", "nm", "rpm", "hz", "mps")
 _PAST = "stlctl has only future-time operators: state the property forward from t = 0 with F, G and U"
 _NEXT = ("next", "write F[1, 1] phi for 'phi at the next step'")
 _EDGE = ("an edge", "write (x < c) and F[1, 1] (x >= c) for 'x rises through c'")
@@ -147,7 +153,7 @@ def _syntax_error(exc: UnexpectedInput, text: str) -> SpecError:
     foreign = _foreign_operator(tok, text, pos)
     if foreign is not None:
         return foreign
-    habit = _other_language(tok, text, expected, pos)
+    habit = _other_language(tok, text, expected, pos) or _after_number(tok, prev, text, pos)
     if habit is not None:
         return habit
     stack = getattr(getattr(exc, "state", None), "value_stack", None) or []
@@ -155,6 +161,22 @@ def _syntax_error(exc: UnexpectedInput, text: str) -> SpecError:
         return SpecSyntaxError(f"unexpected {str(tok)!r}: comparisons do not chain", pos,
                                "write 0 <= x and x <= 1, or x in box([0], [1])")
     return SpecSyntaxError(f"unexpected {str(tok)!r}", pos, hint)
+
+
+def _after_number(tok: Token, prev: Token | None, text: str, pos: Pos) -> SpecError | None:
+    """A name right after a number: a unit stlctl does not know (``2sec``, ``5 min``, ``2m``) or a
+    product without its ``*`` (``2 x``)."""
+    if tok.type != "NAME" or prev is None or prev.type != "NUMBER" or prev.end_pos is None:
+        return None
+    word, gap = str(tok), text[prev.end_pos:tok.start_pos]
+    if "\n" in gap:  # the next statement without its keyword: _other_language's case, or another typo
+        return None
+    if word in UNIT_SPELLINGS:
+        return SpecSyntaxError(f"unknown unit {word!r}", pos, f"write {prev}{UNIT_SPELLINGS[word]}")
+    if word.lower() in OTHER_UNITS or not gap:
+        return SpecSyntaxError(f"unknown unit {word!r}", pos, "the units are s and ms (durations), deg and rad "
+                               "(angles); everything else is a plain number in SI units (metres, m/s, radians)")
+    return SpecSyntaxError(f"unexpected {word!r} after the number {prev}", pos, f"write {prev} * {word} for a product")
 
 
 def _foreign_operator(tok: Token, text: str, pos: Pos) -> SpecError | None:

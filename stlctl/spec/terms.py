@@ -133,7 +133,10 @@ class TermRules(Transformer_NonRecursive):
             self.out.free_signals.add(name)
             return Signal(name, 1, pos=pos)
         known = sorted(set(self.signals) | set(self.env))
-        raise UnknownNameError(f"unknown name {name!r}", pos, suggest(name, known, self.signals, self.signal_origin))
+        hint = suggest(name, known, self.signals, self.signal_origin)
+        if name.lower() == "pi":  # no built-in constants: say how to get one
+            hint = "stlctl has no built-in pi: write 'const pi = 3.141592653589793', or angles in deg (180deg); " + hint
+        raise UnknownNameError(f"unknown name {name!r}", pos, hint)
 
 
 def suggest(name: str, known: list[str], signals: dict[str, int], origin: str = "the robot's signals") -> str:

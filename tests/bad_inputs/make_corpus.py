@@ -27,7 +27,7 @@ cases = {
  "unbalanced_bracket": ("task = G[0, 3 (x >= 0)", ":2:", "unexpected", ""),
  "only_comment": ("# nothing here", "", "neither 'task' nor 'safety'", ""),
  "empty_statement": ("task =", ":2:", "ends in the middle", ""),
- "unit_typo": ("task = F[0, 3sec] (x >= 0)", ":2:", "unexpected", "--dt 0.1"),
+ "unit_typo": ("task = F[0, 3sec] (x >= 0)", ":2:14", "unknown unit 'sec'", "--dt 0.1"),
  # names and shapes
  "unknown_signal": ("task = F[0, 3] (q in goal)", ":2:17", "unknown name 'q'", R),
  "unknown_region": ("task = F[0, 3] (p in gaol)", ":2:22", "unknown name 'gaol'", R),
