@@ -143,11 +143,36 @@ def parse_urdf(path: Path) -> UrdfModel:
         for end in (j.parent, j.child):
             if end not in links:
                 raise UrdfError(f"{path}: joint {j.name!r} names link {end!r}, which the file does not define")
-    children = {j.child for j in joints}
-    roots = [name for name in links if name not in children]
-    if len(roots) != 1 or len(children) != len(joints):
-        raise UrdfError(f"{path}: the links do not form one tree (roots: {roots})")
-    return UrdfModel(Path(path), roots[0], links, joints)
+    _check_tree(path, links, joints)
+    return UrdfModel(Path(path), next(n for n in links if n not in {j.child for j in joints}), links, joints)
+
+
+def _check_tree(path: Path, links: tuple[str, ...], joints: tuple[Joint, ...]) -> None:
+    """One root link, one parent joint per other link, every link reached from the root. A loop apart
+    from the root (c -> d -> c) passed a count of roots and children, and PyBullet drops it silently."""
+    parents: dict[str, list[str]] = {}
+    for j in joints:
+        parents.setdefault(j.child, []).append(j.name)
+    for link, names in parents.items():
+        if len(names) > 1:
+            raise UrdfError(f"{path}: link {link!r} is the child of joints {', '.join(map(repr, names))}; "
+                            "in a URDF each link has one parent joint")
+    roots = [name for name in links if name not in parents]
+    if len(roots) != 1:
+        raise UrdfError(f"{path}: the links do not form one tree: " + (
+            f"{len(roots)} links are no joint's child ({', '.join(roots)})" if roots
+            else "every link is some joint's child (the joints form a loop)"))
+    reached, todo = {roots[0]}, [roots[0]]
+    while todo:
+        parent = todo.pop()
+        for j in joints:
+            if j.parent == parent and j.child not in reached:
+                reached.add(j.child)
+                todo.append(j.child)
+    cut = [name for name in links if name not in reached]
+    if cut:
+        raise UrdfError(f"{path}: links {', '.join(map(repr, cut))} are not connected to the root link "
+                        f"{roots[0]!r} (their joints form a loop)")
 
 
 @dataclass(frozen=True)
