@@ -91,3 +91,47 @@ def test_a_module_named_as_the_standard_librarys_is_refused(tmp_path: Path) -> N
     with pytest.raises(DescriptorError, match=r"random\.py cannot be imported: this process already has a module "
                        r"'random' \(.*random\.py\).*give your module another name"):
         load_robot(path)  # was: module 'random' (/usr/lib/python3.11/random.py) has no attribute 'Plant'
+
+
+WRONG_RETURNS = """
+import numpy as np
+
+class NoReturn:
+    def __init__(self, robot):
+        pass
+    def reset(self, x0):
+        self.x = np.array(x0, dtype=float)
+    def step(self, u):
+        self.x = self.x + 0.1 * u          # forgot the return
+
+class GymReset(NoReturn):
+    def reset(self, x0):
+        self.x = np.array(x0, dtype=float)
+        return self.x, {}
+
+class GymStep(NoReturn):
+    def step(self, u):
+        self.x = self.x + 0.1 * u
+        return self.x, 0.0, False, False, {}
+"""
+
+
+@pytest.mark.parametrize(("cls", "message"), [
+    ("NoReturn", "step returned None, not the state (1 number: x); is a return missing?"),  # was: shape ()
+    ("GymReset", "reset returned a tuple of 2 items, not the state; its first item is one: return the state alone"),
+    ("GymStep", "step returned a tuple of 5 items, not the state; its first item is one: return the state alone"),
+])
+def test_what_a_wrong_return_was_is_said_in_words(tmp_path: Path, cls: str, message: str) -> None:
+    (tmp_path / f"{MODULE}.py").write_text(WRONG_RETURNS)
+    (tmp_path / "robot.yaml").write_text(DESCRIPTOR.format(module=MODULE).replace("Plant", cls))
+    with pytest.raises(DescriptorError) as exc:
+        load_robot(tmp_path / "robot.yaml")
+    assert message in str(exc.value)
+    assert "inhomogeneous" not in str(exc.value)  # numpy's words for the tuple were the message
+
+
+def test_one_state_is_one_entry(tmp_path: Path) -> None:
+    (tmp_path / f"{MODULE}.py").write_text(PLANT.format(sign="+").replace("return self.x", "return float(self.x[0])"))
+    (tmp_path / "robot.yaml").write_text(DESCRIPTOR.format(module=MODULE))
+    with pytest.raises(DescriptorError, match=r"step returned shape \(\), but the descriptor's state has 1 entry "):
+        load_robot(tmp_path / "robot.yaml")

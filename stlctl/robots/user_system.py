@@ -28,6 +28,7 @@ from stlctl.errors import UserError
 from stlctl.robots.errors import DescriptorError
 from stlctl.robots.randomness import RunRandomness, watch
 from stlctl.robots.system import SignalFn, SignalMap, System, sample_init
+from stlctl.robots.user_state import BadState, as_state
 
 REQUIRED = ("reset", "step")
 
@@ -115,21 +116,10 @@ class UserSystem(System):
             raise UserSystemError(f"system {self.label}: {what} failed: {describe(exc)}") from exc
 
     def _state(self, value: Any, what: str) -> np.ndarray:
-        try:  # a copy: a class that updates its state in place and returns it would make every state the last one
-            if isinstance(value, torch.Tensor):  # a torch simulation's state, maybe requiring grad: its values
-                value = value.detach().cpu().to(torch.complex128 if value.is_complex() else torch.float64).numpy()
-            if np.iscomplexobj(value):  # numpy would drop the imaginary part silently
-                raise TypeError("complex numbers")
-            x = np.array(value, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise UserSystemError(f"system {self.label}: {what} returned {type(value).__name__}, not an array of "
-                                  f"{self.n} numbers ({exc})") from None
-        if x.shape != (self.n,):
-            raise UserSystemError(f"system {self.label}: {what} returned shape {x.shape}, but the descriptor's "
-                                  f"state has {self.n} entries ({', '.join(self.robot.state_names)})")
-        if not np.all(np.isfinite(x)):
-            raise UserSystemError(f"system {self.label}: {what} returned a non-finite state {x.tolist()}")
-        return x
+        try:
+            return as_state(value, self.robot.state_names)
+        except BadState as exc:
+            raise UserSystemError(f"system {self.label}: {what} {exc}") from None
 
     def reset(self, x0: np.ndarray) -> np.ndarray:
         x0 = self._state(x0, "the initial state")
