@@ -26,4 +26,4 @@ def export_cmd(
 
         path = export_run(run_dir, out_dir, cycle)
         out.print(f"wrote {path}/ ({RUNTIME}, controller.npz, controller.json, _qp.py, _polish.py, _fk.py); "
-                  "needs numpy and clarabel only", soft_wrap=True)
+                  "needs numpy and clarabel only", soft_wrap=True, markup=False)

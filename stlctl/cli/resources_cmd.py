@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 
 from stlctl.cli.app import app, boundary, out
@@ -31,7 +32,7 @@ def specs_cmd(as_json: Annotated[bool, typer.Option("--json", help="Print JSON i
         for col in ("name", "from", "path"):
             table.add_column(col, overflow="fold")
         for name, (path, origin) in index.items():
-            table.add_row(name, origin, str(path))
+            table.add_row(escape(name), origin, escape(str(path)))
         out.print(table)
 
 
@@ -62,5 +63,5 @@ def presets_cmd(as_json: Annotated[bool, typer.Option("--json", help="Print JSON
         for col in ("name", "from", "description"):
             table.add_column(col, overflow="fold")
         for name, origin, p in rows:
-            table.add_row(name, origin, p.description)
+            table.add_row(escape(name), origin, escape(p.description))
         out.print(table)

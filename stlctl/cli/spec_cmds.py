@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 from rich.tree import Tree
 
@@ -45,11 +46,11 @@ def check(
 
             sys.stdout.write(dumps(check_doc(c, starts, notes), indent=2) + "\n")
             return
-        tree = Tree(f"[bold]{spec}[/bold]" + (f"  (robot {rob.name})" if rob else ""))
+        tree = Tree(f"[bold]{escape(str(spec))}[/bold]" + (f"  (robot {escape(rob.name)})" if rob else ""))
         stack = [tree]
         for depth, label in c.tree:
             del stack[depth + 1:]
-            stack.append(stack[depth].add(label, highlight=False))
+            stack.append(stack[depth].add(escape(label), highlight=False))  # `[p.x, p.y]` is no markup
         out.print(tree)
         hrz = s.horizon
         secs = f" = {hrz * s.dt:.4g} s at dt = {c.dt_text} s" if s.dt else ""
@@ -66,7 +67,7 @@ def check(
                 table.add_column(col)
             for i, b in enumerate(s.barriers, 1):
                 variables = ", ".join(f"{n}[{k}]" for n, k in b.variables)
-                table.add_row(str(i), f"[{b.a}, {b.b}]", b.label, b.kind, variables)
+                table.add_row(str(i), f"[{b.a}, {b.b}]", escape(b.label), b.kind, escape(variables))
             out.print(table)
         elif c.filter_note:
             err.print("note: this safety part cannot give safety-filter rows (train and check --robot refuse it; "
@@ -154,7 +155,7 @@ def _monitor_table(spec: Path, semantics: str, results: list[Any]) -> None:
         table.add_column(col, justify=just)  # type: ignore[arg-type]
     for r in results:
         mark = "[green]yes[/green]" if r.satisfied else "[red]no[/red]"
-        table.add_row(str(r.path), str(r.samples), f"{r.robustness:+.6g}", mark)
+        table.add_row(escape(str(r.path)), str(r.samples), f"{r.robustness:+.6g}", mark)
     out.print(table)
     out.print(f"{sum(r.satisfied for r in results)} of {len(results)} traces satisfy the spec")
     on_edge = [r for r in results if getattr(r, "boundary", False)]
@@ -193,13 +194,14 @@ def robots_list(ctx: typer.Context, as_json: Annotated[bool, typer.Option(
         for entry in entries:
             r = entry.robot
             if r is None:
-                row = [entry.name, "[red]invalid[/red]", "", "", entry.error or "", entry.origin]
+                row = [escape(entry.name), "[red]invalid[/red]", "", "", escape(entry.error or ""), entry.origin]
             else:
                 names = [f"{n}({s.dim})" if s.dim > 1 else n for n, s in r.signals.items()]
                 # A fleet has dozens: the first few and a count keep the row short (--json has all).
                 sigs = ", ".join(names) if len(names) <= 6 else f"{', '.join(names[:3])}, … ({len(names)})"
-                row = [r.name, r.system, f"{r.dt:.4g}", f"{r.n_state}/{r.n_control}", sigs, entry.origin]
-            table.add_row(*row, *([entry.summary if r is not None else ""] if wide else []))
+                row = [escape(r.name), escape(r.system), f"{r.dt:.4g}", f"{r.n_state}/{r.n_control}", sigs,
+                       entry.origin]
+            table.add_row(*row, *([escape(entry.summary) if r is not None else ""] if wide else []))
         out.print(table)
 
 
@@ -215,4 +217,4 @@ def robots_show(
     with boundary():
         from stlctl.api.specs import render_scene
 
-        out.print(f"wrote {render_scene(name, out_path, spec, width, height)}")
+        out.print(f"wrote {render_scene(name, out_path, spec, width, height)}", markup=False)

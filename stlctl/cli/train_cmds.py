@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
+from rich.markup import escape
 
 from stlctl.cli.app import PresetOpt, RobotOpt, SetOpt, app, boundary, err, out
 from stlctl.cli.render import eval_json, eval_table, progress_bars, settings_table
@@ -69,7 +70,7 @@ def train(
                 raise SettingsError("give a SPEC and --robot, or --resume RUN")
             ctx = api.new_run(spec, robot, run_dir, _overrides(sets, preset, seed=seed, cycles=cycles, device=device),
                               force)
-        out.print(f"run directory: [bold]{ctx.run.path}[/bold]")
+        out.print(f"run directory: [bold]{escape(str(ctx.run.path))}[/bold]")  # a robot named x[v2]
         from stlctl.robots.urdf_stability import damping_warnings
 
         for note in damping_warnings(ctx.robot):  # once, before the first physics step (stderr, as check)
@@ -92,7 +93,7 @@ def train(
             ctx.progress = prog
             report = api.train(ctx, on_eval)
         out.print(api.cycle_table(ctx), markup=False, soft_wrap=True)
-        out.print(f"report: {report}")
+        out.print(f"report: {report}", markup=False)
 
 
 @app.command()
@@ -120,7 +121,7 @@ def collect(
 
             hold(ctx.run.path)  # one writer per run directory
             api.step(ctx, "init", "collect")
-        out.print(f"{ctx.run.path}: {len(ctx.run.data_files())} system runs", soft_wrap=True)
+        out.print(f"{ctx.run.path}: {len(ctx.run.data_files())} system runs", soft_wrap=True, markup=False)
 
 
 def _one_step(run_dir: Path, kind: str) -> None:
@@ -184,13 +185,13 @@ def eval_cmd(
             sys.stdout.write(dumps(doc, indent=2) + "\n")
             return
         n = episodes or ctx.cfg.eval_episodes
-        out.print(eval_table(rec, f"{ctx.run.path} cycle {rec.cycle}: {n} initial states; {rec.system_runs} "
-                                  f"system runs, {rec.transitions} transitions"))
+        out.print(eval_table(rec, f"{escape(str(ctx.run.path))} cycle {rec.cycle}: {n} initial states; "
+                                  f"{rec.system_runs} system runs, {rec.transitions} transitions"))
         if recorded:
             out.print(f"recorded as step eval:{rec.cycle}", soft_wrap=True)
         if out_dir is not None:
             out.print(f"episodes: {out_dir}/episodes.json and one CSV each (stlctl report {run_dir} --episodes "
-                      f"{out_dir} lists the failed ones)", soft_wrap=True)
+                      f"{out_dir} lists the failed ones)", soft_wrap=True, markup=False)
 
 
 @app.command("report")
