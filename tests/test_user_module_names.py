@@ -135,3 +135,33 @@ def test_one_state_is_one_entry(tmp_path: Path) -> None:
     (tmp_path / "robot.yaml").write_text(DESCRIPTOR.format(module=MODULE))
     with pytest.raises(DescriptorError, match=r"step returned shape \(\), but the descriptor's state has 1 entry "):
         load_robot(tmp_path / "robot.yaml")
+
+
+def test_a_run_directory_gets_the_modules_the_users_module_imports(tmp_path: Path) -> None:
+    """``plant.py`` with ``from helpers import GAIN`` beside it: the run directory got plant.py alone, so
+    ``stlctl eval RUN`` / ``--resume`` / ``Controller.load`` failed: "No module named 'helpers'"."""
+    import subprocess
+
+    from stlctl.robots.plugins import copy_user_modules
+
+    src = tmp_path / "robot"
+    src.mkdir()
+    (src / "qa_helpers_gain.py").write_text("GAIN = 0.25\n")
+    (src / f"{MODULE}.py").write_text(PLANT.format(sign="+").replace("import numpy as np", "import numpy as np\n"
+                                      "from qa_helpers_gain import GAIN").replace("0.1 * u", "GAIN * u"))
+    (src / "unrelated.py").write_text("raise RuntimeError('not imported, not copied')\n")
+    (src / "robot.yaml").write_text(DESCRIPTOR.format(module=MODULE))
+    try:
+        assert one_step(src / "robot.yaml") == pytest.approx(0.25)
+        run = tmp_path / "run"
+        run.mkdir()
+        shutil.copy(src / "robot.yaml", run / "robot.yaml")
+        assert set(copy_user_modules(src / "robot.yaml", run)) == {run / f"{MODULE}.py", run / "qa_helpers_gain.py"}
+    finally:
+        sys.modules.pop("qa_helpers_gain", None)
+    shutil.rmtree(src)  # the user's folder is gone: the run's copies must be enough, in a fresh process
+    code = ("import numpy as np; from stlctl.robots.descriptor import load_robot\n"
+            f"s = load_robot({str(run / 'robot.yaml')!r}).make_system(); s.reset(np.zeros(1))\n"
+            "print(float(s.step(np.ones(1))[0]))")
+    r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and float(r.stdout) == pytest.approx(0.25), r.stderr

@@ -162,11 +162,15 @@ def _same_code(a: Path, b: Path) -> bool:
 
 def copy_user_modules(descriptor: Path, dest: Path) -> list[Path]:
     """Copy the module a descriptor's ``system: "mod:Class"`` names into ``dest``, if it lies next to
-    the descriptor (``mod.py``, or the package directory ``mod/``); returns what was copied.
+    the descriptor (``mod.py``, or the package directory ``mod/``), and the other modules this process
+    imported from the descriptor's directory (``mod.py``'s ``from helpers import K``); returns what was
+    copied.
 
     A run directory keeps a copy of its descriptor; with this copy of the code beside it, resuming or
-    evaluating the run imports the same dynamics its data came from. Modules found elsewhere on
-    ``sys.path`` (installed packages, entry points) are not copied: they resolve from there again.
+    evaluating the run imports the same dynamics its data came from (a helper left behind made that
+    import fail: the descriptor's directory is on the import path only while the module is imported).
+    Modules found elsewhere on ``sys.path`` (installed packages, entry points) are not copied: they
+    resolve from there again.
     """
     try:
         raw = yaml.safe_load(Path(descriptor).read_text())
@@ -180,11 +184,29 @@ def copy_user_modules(descriptor: Path, dest: Path) -> list[Path]:
     if here == Path(dest).resolve():
         return []
     copied = []
-    if (here / top).is_dir():
-        shutil.copytree(here / top, Path(dest) / top, ignore=shutil.ignore_patterns("__pycache__"),
-                        dirs_exist_ok=True)
-        copied.append(Path(dest) / top)
-    elif (here / f"{top}.py").is_file():
-        shutil.copy2(here / f"{top}.py", Path(dest) / f"{top}.py")
-        copied.append(Path(dest) / f"{top}.py")
+    for name in sorted({top} | _imported_from(here)):
+        if (here / name).is_dir():
+            shutil.copytree(here / name, Path(dest) / name, ignore=shutil.ignore_patterns("__pycache__"),
+                            dirs_exist_ok=True)
+            copied.append(Path(dest) / name)
+        elif (here / f"{name}.py").is_file():
+            shutil.copy2(here / f"{name}.py", Path(dest) / f"{name}.py")
+            copied.append(Path(dest) / f"{name}.py")
     return copied
+
+
+def _imported_from(directory: Path) -> set[str]:
+    """Top-level modules and packages this process imported from ``directory`` as top-level names (not
+    stlctl itself, not a script run from there as ``__main__``)."""
+    out = set()
+    for name, module in list(sys.modules.items()):
+        where = getattr(module, "__file__", None)
+        if not where or name == "__main__" or name.split(".")[0] == "stlctl":
+            continue
+        try:
+            first = Path(where).resolve().relative_to(directory).parts[0]
+        except ValueError:
+            continue
+        if first.removesuffix(".py") == name.split(".")[0]:
+            out.add(name.split(".")[0])
+    return out
