@@ -80,8 +80,16 @@ class UrdfArm(System):
         self.kinematics = ex["kinematics"]
         self._pc = c = direct_client()
         c.setTimeStep(self.h)
-        c.setGravity(0, 0, -float(params.get("gravity", 9.81)))
         base = ex["base"]
+        # PyBullet's inverse dynamics works in the base frame and ignores the base's orientation: a
+        # tilted or ceiling-mounted arm got the gravity torques of an upright one (it drifted at u = 0).
+        # g(q) is computed with gravity expressed in the base frame, which equals the world's unless
+        # the base rolls or pitches.
+        self.gravity = np.array([0.0, 0.0, -float(params.get("gravity", 9.81))])
+        rot = np.array(c.getMatrixFromQuaternion(c.getQuaternionFromEuler(base["rpy"]))).reshape(3, 3)
+        self.gravity_base = rot.T @ self.gravity
+        self.tilted = not np.allclose(self.gravity_base, self.gravity, rtol=0.0, atol=1e-12)
+        c.setGravity(*self.gravity)
         # PyBullet's warnings (bad inertias, missing meshes) go to a log, not to stdout, where they broke
         # --json output; if the file does not load, they say why
         with tempfile.TemporaryFile() as log:
@@ -150,7 +158,13 @@ class UrdfArm(System):
     def gravity_torque(self, q: np.ndarray) -> np.ndarray:
         """``g(q)``: joint torques that hold ``q`` at rest (inverse dynamics, dq = ddq = 0)."""
         zero = [0.0] * len(self.dofs)
-        return np.array(self._pc.calculateInverseDynamics(self.arm, self._all_q(q), zero, zero))[self.cols]
+        if self.tilted:
+            self._pc.setGravity(*self.gravity_base)
+        try:
+            return np.array(self._pc.calculateInverseDynamics(self.arm, self._all_q(q), zero, zero))[self.cols]
+        finally:
+            if self.tilted:
+                self._pc.setGravity(*self.gravity)
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """The controlled joints' block of the joint-space inertia matrix at ``q``."""
@@ -173,9 +187,14 @@ class UrdfArm(System):
             return self.state()
         zero = [0.0] * len(dofs)
         lim = self.effort_limit if self.clip_effort else np.full(self.n, np.inf)
+        tilted, g_base, g_world = self.tilted, self.gravity_base.tolist(), self.gravity.tolist()
         for _ in range(self.substeps):
             q = [s[0] for s in pb.getJointStates(arm, dofs, physicsClientId=cid)]
+            if tilted:  # see __init__: inverse dynamics in the base frame, then the world's gravity again
+                pb.setGravity(*g_base, physicsClientId=cid)
             g = np.asarray(pb.calculateInverseDynamics(arm, q, zero, zero, physicsClientId=cid))[cols]
+            if tilted:
+                pb.setGravity(*g_world, physicsClientId=cid)
             tau = np.clip(g + u, -lim, lim)
             pb.setJointMotorControlArray(arm, joints, pb.TORQUE_CONTROL, forces=tau.tolist(), physicsClientId=cid)
             pb.stepSimulation(physicsClientId=cid)
