@@ -149,6 +149,30 @@ def test_controller_arguments_of_the_wrong_kind(run_dir: Path) -> None:
     np.testing.assert_array_equal(u_grad, ctrl.act(x))
 
 
+def test_the_exported_runtime_says_what_a_state_is(run_dir: Path, tmp_path: Path) -> None:
+    """As Controller.act: None was "got [nan]", a text numpy's "could not convert string to float", a
+    torch tensor that requires grad a RuntimeError."""
+    import torch
+
+    out = tmp_path / "exp_args"
+    export_run(run_dir, out)
+    sys.path.insert(0, str(out))
+    try:
+        from stlctl_controller import Controller
+    finally:
+        sys.path.remove(str(out))
+    sys.modules.pop("stlctl_controller", None)
+    c = Controller.load(out)
+    c.reset()
+    for x in ("abc", {"a": 1}, None):
+        with pytest.raises(ValueError, match=rf"act: expected a state of {c.n_state} numbers, got "):
+            c.act(x)
+    x = np.linspace(-0.5, 0.5, c.n_state)
+    u_grad = c.act(torch.tensor(x, requires_grad=True))
+    c.reset()
+    np.testing.assert_array_equal(u_grad, c.act(x))
+
+
 def test_export_command(run_dir: Path, tmp_path: Path) -> None:
     from typer.testing import CliRunner
 

@@ -207,7 +207,12 @@ class Controller:
         """
         if not isinstance(filter, bool | np.bool_):  # filter=None must not mean "no safety filter"
             raise TypeError(f"act: filter must be True or False, got {filter!r:.60}")
-        x = np.asarray(x, dtype=np.float64).reshape(-1)
+        if hasattr(x, "detach"):  # a torch tensor, perhaps one that requires grad: its values, as stlctl takes them
+            x = x.detach().cpu().numpy()
+        try:  # None would become [nan], a text numpy's own words: say what a state is, as stlctl does
+            x = np.asarray(x if x is not None else "", dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError):
+            raise ValueError(f"act: expected a state of {self.n_state} numbers, got {x!r:.80}") from None
         if x.shape != (self.n_state,) or not np.isfinite(x).all():
             raise ValueError(f"act: expected a finite state of {self.n_state} numbers, got {x.tolist()}")
         t0 = time.perf_counter()
