@@ -141,3 +141,27 @@ def test_degree_sign_and_pi_say_what_to_write() -> None:
     with pytest.raises(SpecError) as info:
         parse_spec("task = G[0, 3] (h <= pi / 4)", "t.stl", {"h": 1})
     assert "no built-in pi: write 'const pi = 3.141592653589793'" in info.value.hint
+
+
+@pytest.mark.parametrize("text,col,message,hint", [
+    ("task = F[0, 3] (x >= 1) G[0, 3] (y >= 0)", 25, "unexpected 'G': two formulas need an operator between them",
+     "join two formulas with 'and', 'or' or '->'"),  # was "unexpected 'G'" and a list of 20 tokens
+    ("task = (x >= 1)\n  (y >= 0)", 3, "unexpected '(': two formulas need an operator", "'and', 'or' or '->'"),
+    ("task = F[0, 3] (x >= 1 AND y >= 0)", 24, "unexpected 'AND': keywords are lower case", "write 'and'"),
+    ("task = (x >= 1) Or (y >= 0)", 17, "unexpected 'Or': keywords are lower case", "write 'or'"),
+    ("task = F[0, 3] (p notin ball([0, 0], 1))", 19, "unexpected 'notin'", "write 'not in'"),
+    ("task = f[0, 3] (x >= 1)", 8, "stlctl has no 'f' operator", "F, G and U are upper case"),
+    ("task = (x >= 1) u[0, 3] (y >= 1)", 17, "stlctl has no 'u' operator", "F, G and U are upper case"),
+])
+def test_typos_of_keywords_and_a_missing_operator_are_named(text: str, col: int, message: str, hint: str) -> None:
+    with pytest.raises(SpecSyntaxError) as info:
+        parse_spec(text, "t.stl", {"x": 1, "y": 1, "p": 2})
+    assert info.value.message.startswith(message)
+    assert info.value.pos.col == col
+    assert hint in info.value.hint
+
+
+def test_a_capitalised_true_says_keywords_are_lower_case() -> None:
+    with pytest.raises(SpecError) as info:
+        parse_spec("task = True", "t.stl", {"x": 1})
+    assert info.value.hint.startswith("keywords are lower case: write 'true'")

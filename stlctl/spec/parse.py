@@ -37,6 +37,8 @@ UNIT_SPELLINGS = {"sec": "s", "secs": "s", "second": "s", "seconds": "s", "msec"
                   "radians": "rad"}
 OTHER_UNITS = ("min", "mins", "minute", "minutes", "h", "hr", "hour", "hours", "us", "ns", "m", "cm", "mm", "km",
                "kg", "n", "nm", "rpm", "hz", "mps")
+LOWER_KEYWORDS = ("and", "or", "not", "in", "implies", "until", "eventually", "always", "true", "false")
+_UPPER = "F, G and U are upper case: write F[a, b] phi, G[a, b] phi, phi U[a, b] psi"
 _PAST = "stlctl has only future-time operators: state the property forward from t = 0 with F, G and U"
 _NEXT = ("next", "write F[1, 1] phi for 'phi at the next step'")
 _EDGE = ("an edge", "write (x < c) and F[1, 1] (x >= c) for 'x rises through c'")
@@ -50,7 +52,7 @@ FOREIGN_OPERATORS = {
     "release": ("release", "write not (not a U[s, t] not b) for a R[s, t] b"),
     "W": ("weak until", "write (a U[s, t] b) or G[0, t] a for a W[s, t] b"),
     "rise": _EDGE, "fall": _EDGE, "alw_": ("Breach's always", "write G[a, b] phi"),
-    "ev_": ("Breach's eventually", "write F[a, b] phi"),
+    "ev_": ("Breach's eventually", "write F[a, b] phi"), "f": ("f", _UPPER), "g": ("g", _UPPER), "u": ("u", _UPPER),
 }
 
 TOKEN_NAMES = {
@@ -150,7 +152,7 @@ def _syntax_error(exc: UnexpectedInput, text: str) -> SpecError:
     if word in MISSING_OPERATORS:  # operators of other STL tools, which stlctl spells out
         wide = Pos(pos.line, pos.col, pos.line, pos.col + len(word))
         return SpecSyntaxError(f"stlctl has no {word!r} operator", wide, f"write {MISSING_OPERATORS[word]}")
-    foreign = _foreign_operator(tok, text, pos)
+    foreign = _misspelt(tok, expected, pos) or _foreign_operator(tok, text, pos)
     if foreign is not None:
         return foreign
     habit = _other_language(tok, text, expected, pos) or _after_number(tok, prev, text, pos)
@@ -161,6 +163,19 @@ def _syntax_error(exc: UnexpectedInput, text: str) -> SpecError:
         return SpecSyntaxError(f"unexpected {str(tok)!r}: comparisons do not chain", pos,
                                "write 0 <= x and x <= 1, or x in box([0], [1])")
     return SpecSyntaxError(f"unexpected {str(tok)!r}", pos, hint)
+
+
+def _misspelt(tok: Token, expected: list[str], pos: Pos) -> SpecError | None:
+    """A keyword in capitals (``AND``), ``notin``, or two formulas with no operator between them."""
+    word = str(tok)
+    if tok.type == "NAME" and word.lower() in LOWER_KEYWORDS:
+        return SpecSyntaxError(f"unexpected {word!r}: keywords are lower case", pos, f"write {word.lower()!r}")
+    if tok.type == "NAME" and word.lower() in ("notin", "outside"):
+        return SpecSyntaxError(f"unexpected {word!r}", pos, "write 'not in' (p not in obstacle)")
+    if tok.type in ("EVENTUALLY", "ALWAYS", "NOT", "TRUE", "FALSE", "LPAR") and "_AND" in expected:
+        return SpecSyntaxError(f"unexpected {word!r}: two formulas need an operator between them",
+                               pos, "join two formulas with 'and', 'or' or '->'")
+    return None
 
 
 def _after_number(tok: Token, prev: Token | None, text: str, pos: Pos) -> SpecError | None:

@@ -134,6 +134,8 @@ class TermRules(Transformer_NonRecursive):
             return Signal(name, 1, pos=pos)
         known = sorted(set(self.signals) | set(self.env))
         hint = suggest(name, known, self.signals, self.signal_origin)
+        if name.lower() in ("true", "false"):
+            hint = f"keywords are lower case: write {name.lower()!r}; " + hint
         if name.lower() == "pi":  # no built-in constants: say how to get one
             hint = "stlctl has no built-in pi: write 'const pi = 3.141592653589793', or angles in deg (180deg); " + hint
         raise UnknownNameError(f"unknown name {name!r}", pos, hint)
