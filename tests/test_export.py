@@ -169,7 +169,10 @@ def test_the_exported_runtime_says_what_a_state_is(run_dir: Path, tmp_path: Path
             c.act(x)
     x = np.linspace(-0.5, 0.5, c.n_state)
     u_grad = c.act(torch.tensor(x, requires_grad=True))
-    c.reset()
+    for seed in ("a", -1, None, 1.5, True):
+        with pytest.raises(ValueError, match="reset: seed must be an int >= 0"):
+            c.reset(seed)
+    c.reset(np.int64(0))
     np.testing.assert_array_equal(u_grad, c.act(x))
 
 

@@ -194,6 +194,8 @@ class Controller:
 
     def reset(self, seed: int = 0) -> None:
         """Start a new run: zero the policy's memory, ``t = 0``, restart the filter's random masks."""
+        if not isinstance(seed, int | np.integer) or isinstance(seed, bool) or seed < 0:  # 1.5 was taken as 1
+            raise ValueError(f"reset: seed must be an int >= 0, got {seed!r:.60}")
         self.policy.reset()
         self.t, self.last_info = 0, {}
         if self.filter is not None:
