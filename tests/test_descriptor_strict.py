@@ -111,3 +111,15 @@ def test_other_words_are_good_signal_names(tmp_path, name):
     robot = load_robot(path)
     spec = stlctl.load_spec(f"task = G[0, 2] ({name} >= 0)", robot=robot)
     assert spec.robustness({name: [[0.5]] * 3}) == pytest.approx(0.5)
+
+
+def test_a_huge_damping_warning_stays_readable(tmp_path):
+    """joint_damping: 1e300 asked for `substeps: 692717494134719175989...` (a 300-digit number)."""
+    from stlctl.robots.urdf_stability import damping_warnings
+
+    path = tmp_path / "robot.yaml"
+    path.write_text(yaml.safe_dump(_edit(ARM, joint_damping=1e300)))
+    notes = damping_warnings(load_robot(path))
+    assert len(notes) == 2
+    for note in notes:
+        assert "or more (over the 10000 allowed)" in note and len(note) < 500, note

@@ -74,8 +74,8 @@ def damping_warnings(robot: Any) -> list[str]:
         d_unit, i_unit = ("N*s/m", "kg") if prismatic else ("N*m*s/rad", "kg*m^2")
         # smallest substeps with d * (dt / s) / I < LIMIT, and the largest damping stable at this h
         substeps = math.floor(d * dt / (inert * LIMIT)) + 1
-        more = f"substeps: {substeps} or more" + (f" (over the {MAX_SUBSTEPS} allowed)" if substeps > MAX_SUBSTEPS
-                                                 else "")
+        more = (f"substeps: {substeps} or more" if substeps <= MAX_SUBSTEPS  # a huge damping: not 300 digits
+                else f"substeps: {float(substeps):.3g} or more (over the {MAX_SUBSTEPS} allowed)")
         d_max = _round_down(LIMIT * inert / h)
         found.append(f"{robot.path}: joint {name}: damping {d:.4g} {d_unit} on an effective inertia of "
                      f"{inert:.3g} {i_unit} needs a physics substep h < 2*I/d = {1e3 * 2 * inert / d:.3g} ms "
