@@ -123,3 +123,31 @@ def test_a_huge_damping_warning_stays_readable(tmp_path):
     assert len(notes) == 2
     for note in notes:
         assert "or more (over the 10000 allowed)" in note and len(note) < 500, note
+
+
+@pytest.mark.parametrize("value", ["pybullet_data:/TwoJointRobot_w_fixedJoints.urdf",
+                                   "pybullet_data: TwoJointRobot_w_fixedJoints.urdf",
+                                   " pybullet_data:TwoJointRobot_w_fixedJoints.urdf "])
+def test_urdf_prefix_with_a_slash_or_blanks(tmp_path, value):
+    """`pybullet_data:/x.urdf` was the absolute path /x.urdf ("no such URDF file: /x.urdf")."""
+    path = tmp_path / "robot.yaml"
+    path.write_text(yaml.safe_dump(_edit(ARM, urdf=value)))
+    assert load_robot(path).extra["urdf"].name == "TwoJointRobot_w_fixedJoints.urdf"
+
+
+def test_urdf_in_the_home_directory(tmp_path, monkeypatch):
+    """`urdf: ~/arm.urdf` was looked for as `<descriptor's folder>/~/arm.urdf`; the run's copy keeps it."""
+    import pybullet_data
+
+    from stlctl.robots.urdf_descriptor import portable_descriptor_text
+
+    home = tmp_path / "home"
+    home.mkdir()
+    source = Path(pybullet_data.getDataPath()) / "TwoJointRobot_w_fixedJoints.urdf"
+    (home / "arm.urdf").write_bytes(source.read_bytes())
+    monkeypatch.setenv("HOME", str(home))
+    (tmp_path / "d").mkdir()
+    path = tmp_path / "d" / "robot.yaml"
+    path.write_text(yaml.safe_dump(_edit(ARM, urdf="~/arm.urdf")))
+    assert load_robot(path).extra["urdf"] == home / "arm.urdf"
+    assert yaml.safe_load(portable_descriptor_text(path))["urdf"] == "~/arm.urdf"

@@ -50,14 +50,18 @@ def resolve_urdf(value: Any, descriptor: Path) -> Path:
     the package directory), an absolute path, or a path relative to the descriptor's directory."""
     if not isinstance(value, str) or not value.strip():
         raise _error(descriptor, "urdf", f"expected a path to a .urdf file, got {value!r}")
+    value = value.strip()
+    # `pybullet_data: x.urdf` and `pybullet_data:/x.urdf` mean the same file (a leading / made it absolute)
+    rel = value.split(":", 1)[1].strip().lstrip("/") if value.startswith(("pybullet_data:", "stlctl:")) else ""
     if value.startswith("pybullet_data:"):
         import pybullet_data
 
-        path = Path(pybullet_data.getDataPath()) / value.split(":", 1)[1]
+        path = Path(pybullet_data.getDataPath()) / rel
     elif value.startswith("stlctl:"):
-        path = PACKAGE_DIR / value.split(":", 1)[1]
+        path = PACKAGE_DIR / rel
     else:
-        path = Path(value) if Path(value).is_absolute() else Path(descriptor).resolve().parent / value
+        path = Path(value).expanduser()  # ~/arm.urdf, as the shell would read it
+        path = path if path.is_absolute() else Path(descriptor).resolve().parent / path
     if not path.is_file():
         raise _error(descriptor, "urdf", f"no such URDF file: {path}")
     return path
@@ -75,8 +79,9 @@ def portable_descriptor_text(descriptor: Path) -> str:
     except yaml.YAMLError:
         return text
     value = raw.get("urdf") if isinstance(raw, dict) else None
-    if (raw is None or not isinstance(value, str) or raw.get("system") != "urdf"
-            or value.startswith(("pybullet_data:", "stlctl:")) or Path(value).is_absolute()):
+    value = value.strip() if isinstance(value, str) else None
+    if (raw is None or value is None or raw.get("system") != "urdf"
+            or value.startswith(("pybullet_data:", "stlctl:")) or Path(value).expanduser().is_absolute()):
         return text
     absolute = str(Path(descriptor).resolve().parent / value)
     line = re.compile(r"^urdf:[ \t]*(?:'[^']*'|\"[^\"]*\"|[^#\n]*?)[ \t]*(#.*)?$", re.MULTILINE)
