@@ -36,6 +36,8 @@ def _columns(robot: Any, states: np.ndarray) -> tuple[list[str], np.ndarray]:
     names, cols = [], []
     for name, v in sig.items():
         v = v.numpy().reshape(len(states), -1)
+        if v.shape[1] == 1 and name in ("t", "time"):  # a CSV's t and time columns are its time stamps: a
+            continue  # robot's scalar signal t (a clock state) made the header "t,x,t", which monitor refuses
         if v.shape[1] == 1:
             names.append(name)
         else:

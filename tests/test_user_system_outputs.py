@@ -1,0 +1,70 @@
+"""What a run of a user's robot writes, read back: episode CSVs (``eval --out``) of a robot with a clock
+state and signal named ``t``, and the robot's name in a run of a descriptor without ``name:``."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+import stlctl
+from stlctl.api.results import _columns, _csv
+from stlctl.cli.app import app
+from stlctl.robots import system as system_mod
+from stlctl.robots.descriptor import load_robot
+
+CLOCK = """
+import numpy as np
+
+class Clock:
+    def __init__(self, robot):
+        self.dt = robot.dt
+    def reset(self, x0):
+        self.x = np.array(x0, dtype=float)
+    def step(self, u):
+        self.x = self.x + self.dt * np.array([1.0, u[0]])
+        return self.x
+"""
+DESCRIPTOR = """
+system: "qa_clock_sys:Clock"
+dt: 0.1
+state: [t, x]
+controls:
+  u: {low: -1, high: 1}
+init: {low: [0, -0.2], high: [0, 0.2]}
+signals:
+  x: {state: [x]}
+  t: {state: [t]}
+"""
+SPEC = "task = F[0, 1s] (x >= 0.3)\nsafety = G[0, 1.5s] (x <= 1.5)\n"
+
+
+@pytest.fixture()
+def clock(tmp_path: Path):
+    saved = system_mod.systems()
+    (tmp_path / "qa_clock_sys.py").write_text(CLOCK)
+    (tmp_path / "clock.yaml").write_text(DESCRIPTOR)
+    (tmp_path / "clock.stl").write_text(SPEC)
+    yield tmp_path
+    system_mod._SYSTEMS.clear()
+    system_mod._SYSTEMS.update(saved)
+    sys.modules.pop("qa_clock_sys", None)
+
+
+def test_an_episode_csv_of_a_robot_with_a_signal_named_t_reads_back(clock: Path) -> None:
+    """The header was "t,x,t" (the time stamps, then the clock signal): monitor refused the file
+    ("duplicate column name 't'"), though the spec never reads t."""
+    robot = load_robot(clock / "clock.yaml")
+    spec = stlctl.load_spec(clock / "clock.stl", robot=clock / "clock.yaml")
+    states = np.stack([np.arange(16) * 0.1, np.linspace(0.0, 0.6, 16)], axis=1)
+    names, values = _columns(robot, states)
+    assert names == ["t", "x"]
+    (clock / "ep.csv").write_text(_csv(names, values))
+    r = CliRunner().invoke(app, ["monitor", str(clock / "clock.stl"), str(clock / "ep.csv"), "--json"])
+    assert r.exit_code == 0, r.output
+    import json
+
+    assert json.loads(r.output)[0]["robustness"] == pytest.approx(float(spec.robustness(states)))
