@@ -68,3 +68,20 @@ def test_an_episode_csv_of_a_robot_with_a_signal_named_t_reads_back(clock: Path)
     import json
 
     assert json.loads(r.output)[0]["robustness"] == pytest.approx(float(spec.robustness(states)))
+
+
+def test_a_run_keeps_the_name_of_a_descriptor_without_one(clock: Path) -> None:
+    """The run's copy is robot.yaml, and a descriptor without ``name:`` is named after its file: the run's
+    robot was "robot" (episodes.json, exported controller.json, report titles after --resume)."""
+    from stlctl.api.training import new_run
+    from stlctl.loop.context import RunContext
+
+    ctx = new_run(clock / "clock.stl", clock / "clock.yaml", clock / "run")
+    assert ctx.robot.name == "clock"
+    assert RunContext.open(clock / "run").robot.name == "clock"
+    assert stlctl.load_robot(clock / "run" / "robot.yaml").n_state == 2
+    named = clock / "named.yaml"
+    named.write_text("name: my_clock\n" + DESCRIPTOR)
+    new_run(clock / "clock.stl", named, clock / "run2")
+    assert (clock / "run2" / "robot.yaml").read_text() == named.read_text()  # a name: the copy is unchanged
+    assert RunContext.open(clock / "run2").robot.name == "my_clock"

@@ -68,12 +68,28 @@ def resolve_urdf(value: Any, descriptor: Path) -> Path:
 
 
 def portable_descriptor_text(descriptor: Path) -> str:
-    """The descriptor's text for a copy kept elsewhere (a run directory): a ``urdf:`` path relative to
-    the descriptor becomes absolute, so resuming or evaluating the run finds the same file.
+    """The descriptor's text for a copy kept elsewhere (a run directory, as ``robot.yaml``): a ``urdf:``
+    path relative to the descriptor becomes absolute, so resuming or evaluating the run finds the same
+    file, and a descriptor without ``name:`` gets its file's name (the copy would be named "robot").
 
-    Only the value on the top-level ``urdf:`` line changes (comments and layout stay); any other
-    descriptor comes back unchanged."""
-    text = Path(descriptor).read_text()
+    Only the value on the top-level ``urdf:`` line changes and the name is one line on top (comments
+    and layout stay); any other descriptor comes back unchanged."""
+    return _named(_urdf_absolute(Path(descriptor)), Path(descriptor).stem)
+
+
+def _named(text: str, name: str) -> str:
+    try:
+        raw = yaml.safe_load(text)
+        if not isinstance(raw, dict) or "name" in raw:
+            return text
+        named = f"name: {json.dumps(name)}  # the original descriptor's file name\n" + text
+        return named if yaml.safe_load(named) == {"name": name, **raw} else text  # "---", "%YAML": unchanged
+    except yaml.YAMLError:
+        return text
+
+
+def _urdf_absolute(descriptor: Path) -> str:
+    text = descriptor.read_text()
     try:
         raw = yaml.safe_load(text)
     except yaml.YAMLError:
