@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from stlctl.robots.urdf_values import UrdfError, check_inertial, floats, number
+from stlctl.robots.urdf_values import UrdfError, check_inertial, floats, number, read_xml
 
 MOVABLE = ("revolute", "continuous", "prismatic")
 SUPPORTED = (*MOVABLE, "fixed")
@@ -117,11 +117,7 @@ def _joint(el: ET.Element) -> Joint:
 @lru_cache(maxsize=16)
 def parse_urdf(path: Path) -> UrdfModel:
     """Read the link tree of ``path``; raises :class:`UrdfError` for files that are not a tree."""
-    try:  # as PyBullet's tinyxml2 reads it: up to a NUL, blank lines before <?xml allowed (pybullet_data has both)
-        data = Path(path).read_bytes().split(b"\0", 1)[0]
-        root_el = ET.fromstring(data.lstrip() if data.lstrip().startswith(b"<?xml") else data)
-    except (OSError, ET.ParseError) as exc:
-        raise UrdfError(f"cannot read URDF {path}: {exc}") from None
+    root_el = read_xml(path)
     for el in root_el.iter():  # <robot xmlns="...">: tinyxml2 knows no namespaces, PyBullet reads the file as if none
         if isinstance(el.tag, str) and el.tag.startswith("{"):
             el.tag = el.tag.split("}", 1)[1]

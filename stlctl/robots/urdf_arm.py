@@ -43,6 +43,7 @@ from stlctl.robots.arm_scene import build_scene, render_scene
 from stlctl.robots.errors import DescriptorError
 from stlctl.robots.signals import MapContext
 from stlctl.robots.system import SignalMap, System, direct_client, quiet_stdout, register_system
+from stlctl.robots.urdf_values import pybullet_name
 
 UNLIMITED_FORCE = 1e4  # N*m (N for prismatic joints): a motor's force where the URDF has no effort limit
 
@@ -105,8 +106,8 @@ class UrdfArm(System):
                 raise DescriptorError(robot.path, "urdf", f"PyBullet cannot load {ex['urdf']}: {exc}"
                                       + (f" ({said[:300]})" if said else "")) from None
         infos = [c.getJointInfo(self.arm, j) for j in range(c.getNumJoints(self.arm))]
-        index = {i[1].decode(): i[0] for i in infos}
-        self.links = {i[12].decode(): i[0] for i in infos}
+        index = {pybullet_name(i[1]): i[0] for i in infos}
+        self.links = {pybullet_name(i[12]): i[0] for i in infos}
         # inverse dynamics and the mass matrix take every movable joint, in PyBullet's order
         self.dofs = [i[0] for i in infos if i[2] != pb.JOINT_FIXED]
         self.joints = [index[name] for name in ex["joints"]]

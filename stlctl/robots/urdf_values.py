@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import re
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import numpy as np
 
@@ -20,6 +21,34 @@ _LEADING_NUMBER = re.compile(r"\s*[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 
 class UrdfError(ValueError):
     """The URDF cannot be read or modelled; the caller adds the descriptor file and key."""
+
+
+def read_xml(path: Path) -> ET.Element:
+    """The root element of the URDF at ``path``, read as PyBullet's tinyxml2 reads it: up to a NUL,
+    blank lines before ``<?xml`` allowed (pybullet_data has both), and bytes that are not UTF-8 (a
+    Latin-1 comment in a hand-written file: expat stopped at "not well-formed (invalid token)") taken
+    as Latin-1, as :func:`pybullet_name` reads the names PyBullet returns."""
+    try:
+        data = Path(path).read_bytes().split(b"\0", 1)[0]
+        data = data.lstrip() if data.lstrip().startswith(b"<?xml") else data
+        try:
+            return ET.fromstring(data)
+        except ET.ParseError:
+            try:
+                data.decode("utf-8")
+            except UnicodeDecodeError:
+                return ET.fromstring(data.decode("latin-1").encode("utf-8"))
+            raise
+    except (OSError, ET.ParseError) as exc:
+        raise UrdfError(f"cannot read URDF {path}: {exc}") from None
+
+
+def pybullet_name(raw: bytes) -> str:
+    """A joint or link name as PyBullet returns it (the file's bytes): UTF-8, else Latin-1 (see read_xml)."""
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError:
+        return raw.decode("latin-1")
 
 
 def atof(text: str) -> float:
