@@ -165,3 +165,12 @@ def test_a_capitalised_true_says_keywords_are_lower_case() -> None:
     with pytest.raises(SpecError) as info:
         parse_spec("task = True", "t.stl", {"x": 1})
     assert info.value.hint.startswith("keywords are lower case: write 'true'")
+
+
+def test_an_implication_arrow_written_for_at_least_says_to_write_ge() -> None:
+    with pytest.raises(TypeMismatchError) as info:  # was "'->' needs a formula, got a scalar" for 'x => 1'
+        parse_spec("task = F[0, 3] (x => 1)", "t.stl")
+    assert info.value.message == "'=>' is implication (->), and its right side is no formula"
+    assert info.value.pos.col == 19
+    assert info.value.hint == "for 'greater than or equal' write '>='"
+    assert parse_spec("task = (x >= 1) => (y >= 1)", "t.stl").text() == "x >= 1 -> y >= 1"

@@ -162,8 +162,11 @@ class Builder(TermRules):
                                 "compare it with something, e.g. x >= 0, or test a region, e.g. p in goal")
 
     def implies(self, meta: Any, ch: list[Any]) -> Formula:
-        pos = mpos(meta)
-        return Implies(self._formula(ch[0], pos, "'->'"), self._formula(ch[2], pos, "'->'"), pos=pos)
+        pos, op = mpos(meta), str(ch[1])
+        if op == "=>" and not isinstance(ch[2], Formula):  # `x => 1`: 'at least' spelt backwards
+            raise TypeMismatchError("'=>' is implication (->), and its right side is no formula", tpos(ch[1]),
+                                    "for 'greater than or equal' write '>='")
+        return Implies(self._formula(ch[0], pos, f"'{op}'"), self._formula(ch[2], pos, f"'{op}'"), pos=pos)
 
     def disj(self, meta: Any, ch: list[Any]) -> Formula:
         pos = mpos(meta)
