@@ -126,11 +126,15 @@ class STLEnv(_Base):
             raise UserError(f"stlctl.gym: dtype must be a floating-point type (np.float32, np.float64), got {dtype!r}")
         if render_mode not in (None, "rgb_array"):
             raise UserError(f"stlctl.gym: render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if (not isinstance(size, tuple | list) or len(size) != 2
+                or not all(isinstance(v, int | np.integer) and not isinstance(v, bool) and 16 <= v <= 8192
+                           for v in size)):  # (0, 0) was a ZeroDivisionError at the first render
+            raise UserError(f"stlctl.gym: size must be (width, height) in pixels, 16 to 8192 each, got {size!r:.60}")
         self.stl_spec, self.robot, self.reward_kind, self.render_mode = spec, robot, reward, render_mode
         # frames come one per control period: RecordVideo and gymnasium's checker read the rate here
         self.metadata = {**self.metadata, "render_fps": 1.0 / float(robot.dt)}
         self.steps = spec.horizon if steps is None else int(steps)
-        self.dtype, self.size = np.dtype(dtype), size
+        self.dtype, self.size = np.dtype(dtype), (int(size[0]), int(size[1]))
         self.observation_space = spaces.Box(-np.inf, np.inf, (robot.n_state,), dtype=self.dtype)
         self.action_space = spaces.Box(np.asarray(robot.u_low, self.dtype), np.asarray(robot.u_high, self.dtype),
                                        dtype=self.dtype)

@@ -178,6 +178,13 @@ def test_render_fps_is_one_frame_per_control_period() -> None:
     env.close()
 
 
+@pytest.mark.parametrize("size", [(0, 0), (-5, 10), "big", (64,), (64.0, 48), (True, 48), (64, 10**5)])
+def test_a_frame_size_that_cannot_be_drawn_is_refused_at_make(size) -> None:  # noqa: ANN001
+    """(0, 0) was a ZeroDivisionError at the first render; "big" was accepted until then."""
+    with pytest.raises(UserError, match=r"stlctl.gym: size must be \(width, height\) in pixels, 16 to 8192"):
+        stl_gym.make(PM_SPEC, "point_mass", render_mode="rgb_array", size=size)
+
+
 def test_a_users_own_system_is_an_env_too() -> None:
     env = stl_gym.make(EXAMPLE / "two_link_reach.stl", EXAMPLE / "two_link.yaml", reward="dense")
     check_env(env, skip_render_check=True)
