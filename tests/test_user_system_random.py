@@ -156,3 +156,18 @@ def test_gym_reset_seed_makes_a_stochastic_system_reproducible(tmp_path: Path) -
     a, b = episode(0), episode(0)
     np.testing.assert_array_equal(a, b)
     assert not np.array_equal(episode(None)[1:] - a[:1], a[1:] - a[:1])
+
+
+def test_a_second_descriptor_of_the_class_without_noise_keeps_the_swap(tmp_path: Path) -> None:
+    """Two descriptors of one stochastic class, the second with its noise off: the class was marked
+    deterministic by the second probe, and the first robot's runs lost their own streams."""
+    source = NOISY.replace("np.random.normal(0.0, 0.01, 2)", "0.0").replace(
+        "w = np.random.normal(0.0, 0.05) + random.gauss(0.0, 0.05) + float(torch.randn(()))",
+        "w = np.random.normal(0.0, 0.05) if self.noisy else 0.0").replace(
+        "self.dt = robot.dt", "self.dt = robot.dt\n        self.noisy = robot.params.get('noisy', True)")
+    noisy = robot_of(tmp_path, source, "Noisy")
+    calm = tmp_path / "calm.yaml"
+    calm.write_text(noisy.path.read_text() + "params: {noisy: false}\n")
+    assert type(noisy.make_system()).draws_random
+    load_robot(calm)  # the same module:Class from the same folder: the same registered class, probed again
+    assert type(noisy.make_system()).draws_random

@@ -182,7 +182,9 @@ class UserSystem(System):
             with watch(drew := []):
                 system.reset(x0)
                 system.step((system.u_low + system.u_high) / 2)
-            stage, probed, system, cls.draws_random = "close()", system, None, drew[0]
+            stage, probed, system = "close()", system, None
+            # once seen drawing, always swapped: another descriptor of the same class (noise 0) must not undo it
+            cls.draws_random = drew[0] or cls.__dict__.get("draws_random", False)
             probed.close()
         except DescriptorError:
             raise
