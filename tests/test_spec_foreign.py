@@ -174,3 +174,28 @@ def test_an_implication_arrow_written_for_at_least_says_to_write_ge() -> None:
     assert info.value.pos.col == 19
     assert info.value.hint == "for 'greater than or equal' write '>='"
     assert parse_spec("task = (x >= 1) => (y >= 1)", "t.stl").text() == "x >= 1 -> y >= 1"
+
+
+@pytest.mark.parametrize("inner,label,kind", [
+    ("not (p in obs)", "p not in obs", "convex quadratic"),  # was "needs a predicate, found 'not'"
+    ("!(p.x >= 0.5)", "p.x < 0.5", "affine"),
+    ("not (norm(p - [1, 1]) <= 0.5)", "norm(p - [1, 1]) > 0.5", "convex quadratic"),
+    ("not (p not in obs)", "p in obs", "concave quadratic"),
+])
+def test_not_of_a_predicate_is_a_barrier_row(inner: str, label: str, kind: str) -> None:
+    import torch
+
+    from stlctl.spec.robustness import compile_formula
+
+    s = parse_spec(f"region obs = ball([1, 1], 0.5)\ntask = true\nsafety = G[0, 3] {inner}", "t.stl", {"p": 2})
+    assert [(b.label, b.kind) for b in s.barriers] == [(label, kind)]
+    p = torch.randn(500, 1, 2, generator=torch.Generator().manual_seed(0), dtype=torch.float64) * 2
+    rho = compile_formula(s.safety.child).traces({"p": p})["root"][:, 0]
+    assert torch.equal(s.barriers[0].value({"p": p[:, 0]}) > 0, rho > 0)  # the row has the formula's sign
+
+
+def test_not_of_a_box_or_of_a_conjunction_is_still_refused_in_safety() -> None:
+    with pytest.raises(SafetyClassError, match="'not in' a box"):
+        parse_spec("task = true\nsafety = G[0, 3] not (p in box([0, 0], [1, 1]))", "t.stl", {"p": 2})
+    with pytest.raises(SafetyClassError, match="found 'not'"):
+        parse_spec("task = true\nsafety = G[0, 3] not (p.x >= 1 and p.y >= 1)", "t.stl", {"p": 2})

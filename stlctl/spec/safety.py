@@ -15,7 +15,7 @@ and it needs to know which kind it is, because that decides how the QP treats it
 Anything else (indefinite quadratics, ``abs``/``min``/``sqrt``, disjunctions, nested temporal
 operators) is rejected with a :class:`SafetyClassError` that says why. ``norm(E) >= r`` with
 affine ``E`` and constant ``r >= 0`` is squared into ``||E||^2 - r^2 >= 0``; ``p in box`` gives one
-affine barrier per face.
+affine barrier per face; ``not`` of a predicate is the predicate flipped (``not (x >= 1)`` is ``x < 1``).
 """
 
 from __future__ import annotations
@@ -46,6 +46,7 @@ from stlctl.spec.ast import (
     conjuncts,
 )
 from stlctl.spec.errors import SafetyClassError
+from stlctl.spec.values import negated_atom
 
 if TYPE_CHECKING:
     import torch
@@ -115,7 +116,8 @@ def to_polys(e: Expr) -> list[Poly]:
     if isinstance(e, Neg):
         return [p.scale(-1.0) for p in to_polys(e.expr)]
     if isinstance(e, BinOp):
-        if e.op == "^" and isinstance(e.lhs, Call) and e.lhs.fn == "norm" and _is_num(e.rhs, 2.0):
+        if (e.op == "^" and isinstance(e.lhs, Call) and e.lhs.fn == "norm" and isinstance(e.rhs, Num)
+                and e.rhs.value == 2.0):
             return [_sum_squares(to_polys(e.lhs.args[0]))]
         a, b = to_polys(e.lhs), to_polys(e.rhs)
         if e.op in "+-":
@@ -143,10 +145,6 @@ def to_polys(e: Expr) -> list[Poly]:
             raise NotQuadratic("norm() other than 'norm(E) >= r' or 'norm(E) <= r' with a constant r")
         raise NotQuadratic(f"{e.fn}() is not polynomial")
     raise NotQuadratic(f"unsupported expression {type(e).__name__}")
-
-
-def _is_num(e: Expr, v: float) -> bool:
-    return isinstance(e, Num) and e.value == v
 
 
 def _dot(a: list[Poly], b: list[Poly]) -> Poly:
@@ -290,6 +288,8 @@ def _constant_holds(f: Formula) -> bool:
 def _predicates(f: Formula, conj: Formula) -> Sequence[Predicate | InRegion]:
     if isinstance(f, (Predicate, InRegion)):
         return [f]
+    if (flipped := negated_atom(f)) is not None:  # G not (x >= 1) == G (x < 1); not (p in r): p not in r
+        return [flipped]
     if isinstance(f, And):  # G (x and y) == G x and G y
         return [p for c in f.children for p in _predicates(c, conj)]
     found = {"Or": "'or'", "Not": "'not'", "Implies": "'->'", "Always": "a G inside the G", "Eventually": "F",

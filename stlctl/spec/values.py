@@ -8,7 +8,7 @@ Every helper takes already-built operands and either returns a new :mod:`stlctl.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from stlctl.spec.ast import (
     Ball,
@@ -18,9 +18,12 @@ from stlctl.spec.ast import (
     Expr,
     Formula,
     Index,
+    InRegion,
     Neg,
+    Not,
     Num,
     Pos,
+    Predicate,
     Signal,
     Vec,
     VecConst,
@@ -234,3 +237,19 @@ def region(fn: str, args: list[Value], pos: Pos, name: str) -> Box | Ball:
     if radius <= 0:
         raise ShapeError(f"ball radius must be positive, got {radius}", pos)
     return Ball(name, const_values(xs[0]), float(radius))
+
+
+FLIPPED = {">=": "<", ">": "<=", "<=": ">", "<": ">="}
+
+
+def negated_atom(f: Formula) -> Predicate | InRegion | None:
+    """``not (a >= b)`` as ``a < b``, ``not (p in r)`` as ``p not in r`` (the same robustness and verdict,
+    and ``mu`` built as the parser builds ``a < b``); None for anything but ``not`` of an atom."""
+    if not isinstance(f, Not) or not isinstance(f.child, (Predicate, InRegion)):
+        return None
+    g = f.child
+    if isinstance(g, InRegion):
+        return replace(g, negated=not g.negated)
+    op = FLIPPED[g.op]
+    mu = binop("-", g.lhs, g.rhs, g.pos) if op in (">=", ">") else binop("-", g.rhs, g.lhs, g.pos)
+    return replace(g, op=op, mu=mu)
