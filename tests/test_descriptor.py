@@ -192,7 +192,7 @@ def test_system_hooks_add_keys_and_maps(tmp_path):
     assert "gain: expected a number" in _error(tmp_path, {**data, "gain": "big"})
     assert "gain: unknown key" in _error(tmp_path, {**GOOD, "gain": 1.5})  # not a key of point_mass
     msg = _error(tmp_path, {**data, "signals": {"s": {"map": "scaled", "axis": 1}}})
-    assert "signals.s: bad arguments for map 'scaled'" in msg
+    assert "signals.s.axis: unknown argument for map 'scaled' (it takes: index)" in msg
 
 
 @pytest.mark.parametrize("pairs", [[[0, 0]], [[0, 1], [1, 2]], [[0, 1], [2, 0]], [[True, False]]])

@@ -151,3 +151,16 @@ def test_urdf_in_the_home_directory(tmp_path, monkeypatch):
     path.write_text(yaml.safe_dump(_edit(ARM, urdf="~/arm.urdf")))
     assert load_robot(path).extra["urdf"] == home / "arm.urdf"
     assert yaml.safe_load(portable_descriptor_text(path))["urdf"] == "~/arm.urdf"
+
+
+@pytest.mark.parametrize("base, signal, expected", [
+    (ARM, {"map": "link_position", "link": "link_2", "ofset": [0, 0, 1]},
+     "signals.p.ofset: unknown argument for map 'link_position' (it takes: link, offset)"),
+    (ARM, {"map": "link_tilt", "link": "link_2", "offset": [0, 0, 1]},
+     "signals.p.offset: unknown argument for map 'link_tilt' (it takes: link, axis)"),
+    (FLEET, {"map": "fleet_heading", "robot": 1, "robots": 2},
+     "signals.p.robots: unknown argument for map 'fleet_heading' (it takes: robot)"),
+])
+def test_a_maps_unknown_argument_is_named(tmp_path, base, signal, expected):
+    """It said "link_position() got an unexpected keyword argument 'ofset'" (Python's words)."""
+    assert expected in _error(tmp_path, _edit(base, signals__p=signal))

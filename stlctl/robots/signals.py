@@ -13,6 +13,7 @@ Each signal is exactly one of
 
 from __future__ import annotations
 
+import inspect
 import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -106,6 +107,11 @@ def parse_signals(sigs: Any, ctx: MapContext, maps: Mapping[str, SignalMap], err
             if not isinstance(mname, str) or mname not in merged:
                 raise err(f"{key}.map", f"unknown signal map {mname!r} (known: {', '.join(sorted(merged))})")
             args = {k: v for k, v in spec.items() if k != "map"}
+            takes = _arguments(merged[mname].make)
+            bad = [] if takes is None else sorted(set(args) - set(takes), key=str)
+            if bad:  # a misspelt `ofset:` said "link_position() got an unexpected keyword argument 'ofset'"
+                raise err(f"{key}.{bad[0]}", f"unknown argument for map {mname!r} (it takes: "
+                          f"{', '.join(takes or []) or 'none'})")
             try:
                 dim, fn = merged[mname].make(ctx, **args)
             except UserError:  # already names its file and key
@@ -114,6 +120,17 @@ def parse_signals(sigs: Any, ctx: MapContext, maps: Mapping[str, SignalMap], err
                 raise err(key, f"bad arguments for map {mname!r}: {_reason(exc)}") from None
             out[name] = SignalDef(name, dim, fn, f"map {mname}")
     return out
+
+
+def _arguments(make: Callable[..., Any]) -> list[str] | None:
+    """The keyword arguments a map's ``make(ctx, ...)`` takes, or None when it takes any (``**args``)."""
+    try:
+        params = list(inspect.signature(make).parameters.values())[1:]
+    except (TypeError, ValueError):  # a builtin or C function: let the call tell
+        return None
+    if any(p.kind is p.VAR_KEYWORD for p in params):
+        return None
+    return [p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
 
 
 def _reason(exc: Exception) -> str:
