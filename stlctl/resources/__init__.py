@@ -59,30 +59,32 @@ def preset_dirs() -> list[tuple[Path, str]]:
     return _dirs("presets", "STLCTL_PRESETS", PACKAGED_PRESETS)
 
 
-def _index(dirs: list[tuple[Path, str]], pattern: str, suffix: str) -> dict[str, tuple[Path, str]]:
+def _index(dirs: list[tuple[Path, str]], pattern: str, *suffixes: str) -> dict[str, tuple[Path, str]]:
+    """Names -> files matching ``pattern + suffix`` for each suffix (``*`` + ``.yaml`` / ``.yml``)."""
     found: dict[str, tuple[Path, str]] = {}
     for d, origin in dirs:
         if not d.is_dir():
             continue
-        for p in sorted(d.glob(pattern)):
-            name = p.relative_to(d).as_posix().removesuffix(suffix)
-            found.setdefault(name, (p, origin))  # the first directory wins
+        for suffix in suffixes:  # in one directory x.yaml wins over x.yml
+            for p in sorted(d.glob(pattern + suffix)):
+                name = p.relative_to(d).as_posix().removesuffix(suffix)
+                found.setdefault(name, (p, origin))  # the first directory wins
     return found
 
 
 def robot_index() -> dict[str, tuple[Path, str]]:
     """Every descriptor name -> ``(path, origin)``, the union of :func:`robot_dirs` (first wins)."""
-    return _index(robot_dirs(), "*.yaml", ".yaml")
+    return _index(robot_dirs(), "*", ".yaml", ".yml")
 
 
 def spec_index() -> dict[str, tuple[Path, str]]:
     """Every spec name (``point_mass_reach``, ``examples/temperature``) -> ``(path, origin)``."""
-    return _index(spec_dirs(), "**/*.stl", ".stl")
+    return _index(spec_dirs(), "**/*", ".stl")
 
 
 def preset_index() -> dict[str, tuple[Path, str]]:
     """Every preset name (``lean``) -> ``(path, origin)``, the union of :func:`preset_dirs`."""
-    return _index(preset_dirs(), "*.yaml", ".yaml")
+    return _index(preset_dirs(), "*", ".yaml", ".yml")
 
 
 def _is_path(text: str, suffixes: tuple[str, ...]) -> bool:
