@@ -66,7 +66,7 @@ def test_conjunction_inside_always_splits() -> None:
     ("safety = G[0, 3] (x > 1) or G[0, 3] (y > 1)", "must be G[a,b] (predicate)"),
     ("safety = G[0, 3] F[0, 1] (x > 1)", "needs a predicate"),
     ("safety = G[0, 3] (x > 1 or y > 1)", "needs a predicate"),
-    ("safety = G[0, 3] (abs(x) < 1)", "not affine or quadratic"),
+    ("safety = G[0, 3] (abs(x) > 1)", "not affine or quadratic"),  # abs(x) < 1 is two rows
     ("safety = G[0, 3] (x * y >= 1)", "indefinite"),
     ("safety = G[0, 3] (x ^ 3 >= 1)", "not affine or quadratic"),
     ("safety = G[0, 3] (x * x * x >= 1)", "not affine or quadratic"),

@@ -199,3 +199,28 @@ def test_not_of_a_box_or_of_a_conjunction_is_still_refused_in_safety() -> None:
         parse_spec("task = true\nsafety = G[0, 3] not (p in box([0, 0], [1, 1]))", "t.stl", {"p": 2})
     with pytest.raises(SafetyClassError, match="found 'not'"):
         parse_spec("task = true\nsafety = G[0, 3] not (p.x >= 1 and p.y >= 1)", "t.stl", {"p": 2})
+
+
+@pytest.mark.parametrize("inner,labels", [
+    ("abs(p.x) <= 1", ["p.x <= 1", "-p.x <= 1"]),  # was "abs() is not polynomial"
+    ("1.5 >= abs(p.x - p.y)", ["1.5 >= p.x - p.y", "1.5 >= -(p.x - p.y)"]),
+    ("not (abs(p.y) > 2)", ["p.y <= 2", "-p.y <= 2"]),
+    ("abs(p.x - 1) < 0.5 + p.y", ["p.x - 1 < 0.5 + p.y", "-(p.x - 1) < 0.5 + p.y"]),
+])
+def test_abs_below_a_bound_is_two_affine_rows(inner: str, labels: list[str]) -> None:
+    import torch
+
+    from stlctl.spec.robustness import compile_formula
+
+    s = parse_spec(f"task = true\nsafety = G[0, 3] ({inner})", "t.stl", {"p": 2})
+    assert [b.label for b in s.barriers] == labels and {b.kind for b in s.barriers} == {"affine"}
+    p = torch.randn(500, 1, 2, generator=torch.Generator().manual_seed(0), dtype=torch.float64) * 2
+    rho = compile_formula(s.safety.child).traces({"p": p})["root"][:, 0]
+    rows = torch.stack([b.value({"p": p[:, 0]}) for b in s.barriers], -1)
+    torch.testing.assert_close(rows.min(-1).values, rho)  # the smaller row is the robustness itself
+
+
+@pytest.mark.parametrize("inner", ["abs(p.x) >= 1", "abs(p.x) + 1 <= 2", "abs(p.x) <= abs(p.y)"])
+def test_abs_that_is_no_conjunction_of_rows_is_still_refused(inner: str) -> None:
+    with pytest.raises(SafetyClassError, match="abs"):
+        parse_spec(f"task = true\nsafety = G[0, 3] ({inner})", "t.stl", {"p": 2})

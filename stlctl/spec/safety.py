@@ -15,7 +15,8 @@ and it needs to know which kind it is, because that decides how the QP treats it
 Anything else (indefinite quadratics, ``abs``/``min``/``sqrt``, disjunctions, nested temporal
 operators) is rejected with a :class:`SafetyClassError` that says why. ``norm(E) >= r`` with
 affine ``E`` and constant ``r >= 0`` is squared into ``||E||^2 - r^2 >= 0``; ``p in box`` gives one
-affine barrier per face; ``not`` of a predicate is the predicate flipped (``not (x >= 1)`` is ``x < 1``).
+affine barrier per face; ``not`` of a predicate is the predicate flipped (``not (x >= 1)`` is ``x < 1``),
+and ``abs(E) <= c`` two rows ``E <= c``, ``-E <= c``.
 """
 
 from __future__ import annotations
@@ -46,7 +47,7 @@ from stlctl.spec.ast import (
     conjuncts,
 )
 from stlctl.spec.errors import SafetyClassError
-from stlctl.spec.values import negated_atom
+from stlctl.spec.values import safety_atoms
 
 if TYPE_CHECKING:
     import torch
@@ -286,10 +287,8 @@ def _constant_holds(f: Formula) -> bool:
 
 
 def _predicates(f: Formula, conj: Formula) -> Sequence[Predicate | InRegion]:
-    if isinstance(f, (Predicate, InRegion)):
-        return [f]
-    if (flipped := negated_atom(f)) is not None:  # G not (x >= 1) == G (x < 1); not (p in r): p not in r
-        return [flipped]
+    if (atoms := safety_atoms(f)) is not None:  # an atom; `not` of one flipped; abs(E) <= c as two rows
+        return atoms
     if isinstance(f, And):  # G (x and y) == G x and G y
         return [p for c in f.children for p in _predicates(c, conj)]
     found = {"Or": "'or'", "Not": "'not'", "Implies": "'->'", "Always": "a G inside the G", "Eventually": "F",

@@ -242,14 +242,28 @@ def region(fn: str, args: list[Value], pos: Pos, name: str) -> Box | Ball:
 FLIPPED = {">=": "<", ">": "<=", "<=": ">", "<": ">="}
 
 
-def negated_atom(f: Formula) -> Predicate | InRegion | None:
-    """``not (a >= b)`` as ``a < b``, ``not (p in r)`` as ``p not in r`` (the same robustness and verdict,
-    and ``mu`` built as the parser builds ``a < b``); None for anything but ``not`` of an atom."""
-    if not isinstance(f, Not) or not isinstance(f.child, (Predicate, InRegion)):
+def safety_atoms(f: Formula) -> list[Predicate | InRegion] | None:
+    """``f`` as atoms whose conjunction it is, for the safety filter's rows; None when it is no atom.
+
+    ``not (a >= b)`` is ``a < b`` and ``not (p in r)`` is ``p not in r`` (the same robustness and verdict);
+    ``abs(E) <= c`` is ``E <= c and -E <= c`` (its robustness ``c - |E|`` is the smaller of theirs).
+    """
+    if isinstance(f, Not) and isinstance(f.child, (Predicate, InRegion)):
+        g = f.child
+        f = replace(g, negated=not g.negated) if isinstance(g, InRegion) else _compare(g.lhs, FLIPPED[g.op], g.rhs, g)
+    if not isinstance(f, (Predicate, InRegion)):
         return None
-    g = f.child
-    if isinstance(g, InRegion):
-        return replace(g, negated=not g.negated)
-    op = FLIPPED[g.op]
-    mu = binop("-", g.lhs, g.rhs, g.pos) if op in (">=", ">") else binop("-", g.rhs, g.lhs, g.pos)
-    return replace(g, op=op, mu=mu)
+    if isinstance(f, InRegion):
+        return [f]
+    left = f.op in ("<=", "<")  # abs on the side that must stay small
+    small = f.lhs if left else f.rhs
+    if not (isinstance(small, Call) and small.fn == "abs"):
+        return [f]
+    e = small.args[0]
+    return [_compare(x, f.op, f.rhs, f) if left else _compare(f.lhs, f.op, x, f) for x in (e, neg(e, f.pos))]
+
+
+def _compare(lhs: Expr, op: str, rhs: Expr, like: Predicate) -> Predicate:
+    """``lhs op rhs`` with ``mu`` built as the parser builds it, at ``like``'s position."""
+    mu = binop("-", lhs, rhs, like.pos) if op in (">=", ">") else binop("-", rhs, lhs, like.pos)
+    return replace(like, lhs=lhs, op=op, rhs=rhs, mu=mu)

@@ -102,7 +102,7 @@ cases = {
  "norm_overflow": ("task = x >= norm([1e300, 1e300]) ^ 2", ":2:", "overflows", ""),
  "degrees_overflow": ("task = x >= 1e308deg * 1e10", ":2:", "overflows", ""),
  # safety classes (need --robot)
- "safety_abs": ("safety = G[0, 30] (abs(p.x) <= 1)", ":2:", "not affine or quadratic", R),
+ "safety_abs": ("safety = G[0, 30] (abs(p.x) >= 1)", ":2:", "not affine or quadratic", R),
  "safety_disjunction": ("safety = G[0, 30] (p.x >= 1 or p.y >= 1)", ":2:", "", R),
  "safety_eventually": ("safety = F[0, 30] (p.x >= 1)", ":2:", "", R),
  "safety_cubic": ("safety = G[0, 30] (p.x * p.x * p.x >= 1)", ":2:", "", R),
