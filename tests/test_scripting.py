@@ -48,7 +48,7 @@ def test_check_warns_about_conjuncts_false_at_the_start(tmp_path: Path) -> None:
 
 def test_filter_restriction_only_with_a_robot(tmp_path: Path) -> None:
     spec = tmp_path / "s.stl"
-    spec.write_text("task = G[0, 2] (x > 1)\nsafety = G[0,2] (abs(x) <= 1)")
+    spec.write_text("task = G[0, 2] (x > 1)\nsafety = G[0,2] (abs(x) >= 1)")
     r = run("check", spec)
     assert r.exit_code == 0, r.output
     assert "cannot give safety-filter rows" in r.output and "not affine or quadratic" in r.output
