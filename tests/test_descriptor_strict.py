@@ -38,9 +38,9 @@ ARM: dict[str, Any] = {  # a planar two-joint arm shipped with pybullet
 }
 
 
-def _edit(base: dict[str, Any], **changes: Any) -> dict[str, Any]:
-    """A deep copy of ``base`` with dotted keys (``a__b`` for ``a.b``) set."""
-    data = copy.deepcopy(base)
+def _edit(source: dict[str, Any], /, **changes: Any) -> dict[str, Any]:
+    """A deep copy of ``source`` with dotted keys (``a__b`` for ``a.b``) set."""
+    data = copy.deepcopy(source)
     for dotted, value in changes.items():
         *parents, last = dotted.split("__")
         node = data
@@ -90,6 +90,9 @@ def test_the_bases_load(tmp_path):
     (ARM, {"init__mean": [0, 0, 0, 0]}, "init.mean: unknown key for system urdf (known: low, high)"),
     (ARM, {"structure": {"sincos": [[0, 1]]}}, "structure.sincos: an arm's state is joint positions and velocities"),
     (ARM, {"signals__p": {"map": "link_position"}}, "signals.p: bad arguments for map 'link_position': missing `link`"),
+    # these named only `base` / `scene.camera`, not the misspelt key
+    (ARM, {"base": {"positon": [0, 0, 1]}}, "base.positon: unknown key (known: position, rpy)"),
+    (ARM, {"scene": {"camera": {"fov": 40}}}, "scene.camera.fov: unknown key (known: target, distance, yaw, pitch)"),
 ])
 def test_ignored_or_misread_keys_are_errors(tmp_path, base, changes, expected):
     assert expected in _error(tmp_path, _edit(base, **changes))

@@ -76,8 +76,11 @@ def check_scene(scene: dict[str, Any], err: Any) -> None:
     if not isinstance(scene.get("arm_contacts", False), bool):
         raise err("scene.arm_contacts", "expected true or false")
     cam = scene.get("camera", {})
-    if not isinstance(cam, dict) or sorted(set(cam) - {"target", *CAMERA}, key=str):
+    if not isinstance(cam, dict):
         raise err("scene.camera", "expected {target: [x, y, z], distance, yaw, pitch}")
+    unknown = sorted(set(cam) - {"target", *CAMERA}, key=str)
+    if unknown:
+        raise err(f"scene.camera.{unknown[0]}", "unknown key (known: target, distance, yaw, pitch)")
     if "target" in cam:
         _vec(err, "scene.camera.target", cam["target"], 3)
     for name in CAMERA:  # checked here: a text would fail only when drawing, inside PyBullet

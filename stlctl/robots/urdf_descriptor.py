@@ -151,8 +151,10 @@ def validate_extra(ctx: MapContext) -> dict[str, Any]:
     if damping is not None and (not isinstance(damping, (int, float)) or isinstance(damping, bool) or damping < 0):
         raise _error(path, "joint_damping", f"expected a number >= 0 (N*m*s/rad), got {damping!r}")
     base = raw.get("base", {}) or {}
-    if not isinstance(base, dict) or sorted(set(base) - {"position", "rpy"}, key=str):
+    if not isinstance(base, dict):
         raise _error(path, "base", "expected {position: [x, y, z], rpy: [roll, pitch, yaw]}")
+    if first_unknown(base, ("position", "rpy")) is not None:  # `positon:` would leave the arm at the origin
+        raise _error(path, f"base.{first_unknown(base, ('position', 'rpy'))}", "unknown key (known: position, rpy)")
     position = _vector(path, "base.position", base.get("position", [0.0, 0.0, 0.0]))
     rpy = _vector(path, "base.rpy", base.get("rpy", [0.0, 0.0, 0.0]))
     if len(ctx.state_names) != 2 * len(joints):
