@@ -1,5 +1,6 @@
-"""What a run of a user's robot writes, read back: episode CSVs (``eval --out``) of a robot with a clock
-state and signal named ``t``, and the robot's name in a run of a descriptor without ``name:``."""
+"""What a run of a user's robot writes and says: episode CSVs (``eval --out``) of a robot with a clock
+state and signal named ``t``, the robot's name in a run of a descriptor without ``name:``, and an
+evaluation worker ended by the user's code."""
 
 from __future__ import annotations
 
@@ -85,3 +86,29 @@ def test_a_run_keeps_the_name_of_a_descriptor_without_one(clock: Path) -> None:
     new_run(clock / "clock.stl", named, clock / "run2")
     assert (clock / "run2" / "robot.yaml").read_text() == named.read_text()  # a name: the copy is unchanged
     assert RunContext.open(clock / "run2").robot.name == "my_clock"
+
+
+def test_a_worker_that_the_users_code_ends_is_the_users_error(clock: Path) -> None:
+    """``os._exit`` (or a segfault in an extension) in the user's step in an evaluation worker was "a bug
+    in stlctl 0.1.0 ... please report it" with stlctl's traceback (exit 70)."""
+    import multiprocessing as mp
+
+    from stlctl.loop.controller import SafeController
+    from stlctl.loop.episode import Exploration
+    from stlctl.loop.evaluate import evaluate
+    from stlctl.loop.parallel import EvaluationUserError
+    from stlctl.spec import parse_spec
+
+    (clock / "qa_clock_sys.py").write_text(CLOCK.replace("        self.x = self.x + self.dt", (
+        "        if self.x[0] > 0.35:\n            import os\n            os._exit(3)\n"
+        "        self.x = self.x + self.dt")))
+    robot = load_robot(clock / "clock.yaml")
+    spec = parse_spec(SPEC, "<spec>", robot.signal_dims(), robot.dt)
+
+    def agent(mode: str) -> SafeController:
+        return SafeController(Exploration(robot, np.random.default_rng(0)))
+
+    with pytest.raises(EvaluationUserError, match=r"the evaluation worker for episodes \d\.\.\d exited \(code 3\) "
+                       r"without reporting while it ran system qa_clock_sys:Clock: code of that system"):
+        evaluate(spec, robot, agent, 4, seed=1, workers=2)
+    assert not mp.active_children()

@@ -30,6 +30,7 @@ from stlctl.loop.parallel import (
     die_with_parent,
     report_to_parent,
     usable_cpus,
+    worker_died,
 )
 from stlctl.loop.steps import eval_step
 
@@ -91,7 +92,8 @@ class BackgroundEval:
         try:
             msg = self._conn.recv()
         except EOFError:
-            msg = ("error", f"the process exited (code {self._proc.exitcode}) without reporting")
+            self._proc.join()
+            msg = worker_died(self._ctx.robot, "the process", self._proc.exitcode)
         finally:
             self._proc.join()
             self._conn.close()

@@ -33,7 +33,7 @@ from stlctl.errors import UserError
 from stlctl.loop.episode import Agent, Episode, emergency_stop, run_episode
 from stlctl.loop.seeds import episode_seeds, episode_system_seed
 from stlctl.robots.descriptor import RobotSpec
-from stlctl.robots.system import System
+from stlctl.robots.system import System, systems
 from stlctl.spec import Spec
 
 MAX_AUTO_WORKERS = 4  # beyond this the fork and per-worker setup (filter, solver) outweigh the gain
@@ -168,6 +168,18 @@ def report_to_parent(conn: Connection, work: Callable[[], Any]) -> None:
         os._exit(code)
 
 
+def worker_died(robot: RobotSpec, what: str, exitcode: int | None) -> tuple[str, str]:
+    """The failure message of a child that ended without reporting (for :func:`child_failure`): the user's
+    when it ran a user's system, whose code (an extension's segfault, ``os._exit``) most likely ended
+    it, not stlctl's (no "bug in stlctl" traceback); stlctl's otherwise."""
+    how = f"was killed by signal {-exitcode}" if exitcode is not None and exitcode < 0 else f"exited (code {exitcode})"
+    cls = systems().get(robot.system)
+    if cls is not None and hasattr(cls, "user_cls"):  # robots/user_system.py's adapter
+        return ("user", f"{what} {how} without reporting while it ran system {cls.label}: code of that system (or "
+                "a library it calls) ended the process")
+    return ("error", f"{what} {how} without reporting")
+
+
 def child_failure(msg: tuple, user_prefix: str, what: str) -> Exception:
     """The exception for a child's failure message: its user error as one line (after
     ``user_prefix``), anything else as a bug report saying ``what`` failed, with the child's traceback."""
@@ -221,8 +233,8 @@ def _run_forked(job: EvalJob, workers: int, store: Callable[[str, int, Episode],
                     msg = conn.recv()
                 except EOFError:
                     proc.join()
-                    raise EvaluationWorkerError(f"the evaluation worker for episodes {lo}..{hi - 1} exited "
-                                                f"(code {proc.exitcode}) without reporting") from None
+                    died = worker_died(job.robot, f"the evaluation worker for episodes {lo}..{hi - 1}", proc.exitcode)
+                    raise child_failure(died, "", f"evaluation of episodes {lo}..{hi - 1}") from None
                 if msg[0] == "episode":
                     store(msg[1], msg[2], msg[3])
                 elif msg[0] == "done":
