@@ -90,6 +90,9 @@ def test_the_bases_load(tmp_path):
     (ARM, {"init__mean": [0, 0, 0, 0]}, "init.mean: unknown key for system urdf (known: low, high)"),
     (ARM, {"structure": {"sincos": [[0, 1]]}}, "structure.sincos: an arm's state is joint positions and velocities"),
     (ARM, {"signals__p": {"map": "link_position"}}, "signals.p: bad arguments for map 'link_position': missing `link`"),
+    # without `joints:`, the count alone did not say which joints were meant
+    (_edit(ARM, urdf="pybullet_data:franka_panda/panda.urdf"), {},
+     "without `joints:` every movable joint of panda.urdf is controlled: panda_joint1, panda_joint2"),
     # these named only `base` / `scene.camera`, not the misspelt key
     (ARM, {"base": {"positon": [0, 0, 1]}}, "base.positon: unknown key (known: position, rpy)"),
     (ARM, {"scene": {"camera": {"fov": 40}}}, "scene.camera.fov: unknown key (known: target, distance, yaw, pitch)"),

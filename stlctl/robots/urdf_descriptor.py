@@ -159,7 +159,8 @@ def validate_extra(ctx: MapContext) -> dict[str, Any]:
     rpy = _vector(path, "base.rpy", base.get("rpy", [0.0, 0.0, 0.0]))
     if len(ctx.state_names) != 2 * len(joints):
         raise _error(path, "state", f"{len(joints)} joints need {2 * len(joints)} states (angles, then "
-                     f"velocities), got {len(ctx.state_names)}")
+                     f"velocities), got {len(ctx.state_names)}" + ("" if "joints" in raw else (
+                         f"; without `joints:` every movable joint of {urdf.name} is controlled: {', '.join(joints)}")))
     held = _held(ctx, model, joints)
     return {"urdf": urdf, "model": model, "joints": tuple(joints), "control": control,
             "joint_damping": None if damping is None else float(damping),
