@@ -224,3 +224,9 @@ def test_abs_below_a_bound_is_two_affine_rows(inner: str, labels: list[str]) -> 
 def test_abs_that_is_no_conjunction_of_rows_is_still_refused(inner: str) -> None:
     with pytest.raises(SafetyClassError, match="abs"):
         parse_spec(f"task = true\nsafety = G[0, 3] ({inner})", "t.stl", {"p": 2})
+
+
+def test_a_scalar_added_to_a_vector_says_how_to_write_it() -> None:
+    with pytest.raises(SpecError, match="cannot subtract a 2-vector and a scalar") as info:
+        parse_spec("const c = [2.5, 1.5]\nregion b = box(c - 0.5, c + 0.5)\ntask = F[0, 3] (p in b)", "t.stl", {"p": 2})
+    assert info.value.hint.startswith("no scalar is spread over a vector: write it as a 2-vector")  # there was none

@@ -124,7 +124,10 @@ def binop(op: str, a: Value, b: Value, pos: Pos) -> Expr | Quantity:
     x, y = need_number(a, pos, f"left of '{op}'"), need_number(b, pos, f"right of '{op}'")
     sx, sy = x.shape, y.shape
     if op in "+-" and sx != sy:
-        raise ShapeError(f"cannot {'add' if op == '+' else 'subtract'} {describe(x)} and {describe(y)}", pos)
+        n = max(sx, sy)
+        hint = (f"no scalar is spread over a vector: write it as a {n}-vector ([a, ...]) or take a component (.x, [i])"
+                if is_const(x if sx == 0 else y) else "")  # a free name as a scalar: parse.py says why
+        raise ShapeError(f"cannot {'add' if op == '+' else 'subtract'} {describe(x)} and {describe(y)}", pos, hint)
     if op == "*" and sx and sy:
         raise ShapeError("cannot multiply two vectors", pos, "use dot(a, b) for the dot product")
     if op == "/" and sy:
