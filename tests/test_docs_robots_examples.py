@@ -62,3 +62,22 @@ def test_a_repository_spec_path_run_elsewhere_names_the_spec(tmp_path: Path, mon
     with pytest.raises(stlctl.UserError) as exc:
         stlctl.load_spec("specs/not_a_spec_anywhere.stl")
     assert "a spec named" not in str(exc.value)
+
+
+def test_the_two_link_check_output_is_what_the_page_shows(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The page's ``stlctl check two_link_reach.stl --robot two_link.yaml`` block, from a folder holding the
+    example's files (the tree's horizon notes had been left out of it)."""
+    from typer.testing import CliRunner
+
+    from stlctl.cli.app import app
+
+    for f in (ROOT / "docs" / "examples" / "two_link").iterdir():
+        shutil.copy(f, tmp_path / f.name)
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("COLUMNS", "80")
+    r = CliRunner().invoke(app, ["check", "two_link_reach.stl", "--robot", "two_link.yaml"])
+    assert r.exit_code == 0, r.output
+    text = DOC.read_text()
+    start = text.index("$ stlctl check two_link_reach.stl --robot two_link.yaml\n")
+    shown = text[start:text.index("$ stlctl robots show", start)].splitlines()[1:]
+    assert [ln.rstrip() for ln in r.output.strip().splitlines()] == [ln.rstrip() for ln in shown]
