@@ -106,7 +106,13 @@ class RunData:
     def transitions(self, runs: list | None = None) -> Transitions:
         """Every transition ``(x_t, u_t, x_{t+1})`` of every run (or of ``runs``, in that order,
         repeats included), as float32 tensors."""
-        runs = [r for r in (self.runs if runs is None else runs) if len(r.controls)]
+        given = self.runs if runs is None else runs
+        runs = [r for r in given if len(r.controls)]
+        if not runs and given:  # collected, but each run's emergency stop fired at its first state
+            raise RunDirError(f"every one of the {len(given)} system runs in {self.where} stopped at t = 0: a safety "
+                              "conjunct is already violated at the start (stlctl check SPEC --robot R says from "
+                              "how many initial states); narrow the robot's init or the spec's safety, or "
+                              "--set emergency_stop=false")
         if not runs:
             raise RunDirError(f"{self.where} holds no transitions yet; run the initial collection first")
         for r in runs:
