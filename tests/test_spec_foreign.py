@@ -230,3 +230,14 @@ def test_a_scalar_added_to_a_vector_says_how_to_write_it() -> None:
     with pytest.raises(SpecError, match="cannot subtract a 2-vector and a scalar") as info:
         parse_spec("const c = [2.5, 1.5]\nregion b = box(c - 0.5, c + 0.5)\ntask = F[0, 3] (p in b)", "t.stl", {"p": 2})
     assert info.value.hint.startswith("no scalar is spread over a vector: write it as a 2-vector")  # there was none
+
+
+@pytest.mark.parametrize("text,line", [
+    ("R = 0.5\ntask = F[0, 3] (x >= R)", 1), ("task = x >= 1\nH = 2", 2), ("AND = 1\ntask = true", 1),
+    ("outside = 1\ntask = true", 1),
+])
+def test_a_statement_without_its_keyword_is_not_taken_for_another_tools_operator(text: str, line: int) -> None:
+    with pytest.raises(SpecSyntaxError) as info:
+        parse_spec(text, "t.stl")
+    assert "a statement starts with const, region, let, task or safety" in info.value.message
+    assert info.value.pos.line == line

@@ -152,7 +152,7 @@ def _syntax_error(exc: UnexpectedInput, text: str) -> SpecError:
     if word in MISSING_OPERATORS:  # operators of other STL tools, which stlctl spells out
         wide = Pos(pos.line, pos.col, pos.line, pos.col + len(word))
         return SpecSyntaxError(f"stlctl has no {word!r} operator", wide, f"write {MISSING_OPERATORS[word]}")
-    foreign = _misspelt(tok, expected, pos) or _foreign_operator(tok, text, pos)
+    foreign = _misspelt(tok, text, expected, pos) or _foreign_operator(tok, text, pos)
     if foreign is not None:
         return foreign
     habit = _other_language(tok, text, expected, pos) or _after_number(tok, prev, text, pos)
@@ -165,9 +165,16 @@ def _syntax_error(exc: UnexpectedInput, text: str) -> SpecError:
     return SpecSyntaxError(f"unexpected {str(tok)!r}", pos, hint)
 
 
-def _misspelt(tok: Token, expected: list[str], pos: Pos) -> SpecError | None:
+def _next_char(tok: Token, text: str) -> str:
+    """The first character of code after a token ('' at the end)."""
+    return text[tok.end_pos:].lstrip()[:1] if tok.end_pos is not None else ""
+
+
+def _misspelt(tok: Token, text: str, expected: list[str], pos: Pos) -> SpecError | None:
     """A keyword in capitals (``AND``), ``notin``, or two formulas with no operator between them."""
     word = str(tok)
+    if tok.type == "NAME" and _next_char(tok, text) == "=":
+        return None  # `AND = 1`: a statement without its keyword (_other_language says so)
     if tok.type == "NAME" and word.lower() in LOWER_KEYWORDS:
         return SpecSyntaxError(f"unexpected {word!r}: keywords are lower case", pos, f"write {word.lower()!r}")
     if tok.type == "NAME" and word.lower() in ("notin", "outside"):
@@ -199,8 +206,11 @@ def _foreign_operator(tok: Token, text: str, pos: Pos) -> SpecError | None:
     (``H[0, 3] phi``, ``next (phi)``: the name before the innermost bracket still open at the culprit,
     which the parser took for an index or a function call)."""
     at = tok.start_pos if tok.start_pos is not None else -1
+    after = _next_char(tok, text)
     if tok.type == "NAME" and str(tok) in FOREIGN_OPERATORS:
-        word, where = str(tok), Pos(pos.line, pos.col, pos.line, pos.col + len(str(tok)))
+        if after not in ("[", "(") and (len(tok) == 1 or after == "="):
+            return None  # `R = 0.5`: a statement without its keyword (_other_language says so)
+        word, where = str(tok), Pos(pos.line, pos.col, pos.line, pos.col + len(str(tok)))  # `a R[0, 3] b`
     else:
         depth, i = 0, at - 1
         while i >= max(0, at - 4000) and not (depth == 0 and text[i] in "(["):
