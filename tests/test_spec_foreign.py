@@ -241,3 +241,15 @@ def test_a_statement_without_its_keyword_is_not_taken_for_another_tools_operator
         parse_spec(text, "t.stl")
     assert "a statement starts with const, region, let, task or safety" in info.value.message
     assert info.value.pos.line == line
+
+
+def test_every_inline_region_is_among_the_spec_regions() -> None:
+    text = ("let r = box([1, 1], [2, 2])\nregion goal = ball([4.2, 1.5], 0.4)\n"
+            "task = F[0, 3] (p in r) and F[0, 3] (p in ball([3, 1], 0.3)) and G[0, 3] (p not in r)\n"
+            "   and F[0, 3] (p in goal)")
+    s = parse_spec(text, "t.stl", {"p": 2})
+    # only the first unnamed region was kept ('robots show --spec', the cycle plots and gym frames drew one)
+    regions = list(s.all_regions().values())
+    assert [(r.name, r.kind) for r in regions] == [("goal", "ball"), ("", "box"), ("", "ball")]
+    assert parse_spec(s.to_source(), "again.stl", {"p": 2}).formula == s.formula  # inline ones still print inline
+    assert s.to_source().count("region ") == 1

@@ -133,11 +133,15 @@ def signals_used(node: Formula | Expr) -> set[str]:
 
 
 def regions_used(f: Formula) -> dict[str, Box | Ball]:
+    """Every region the formula tests, by name; an unnamed (inline) one under a key of its own
+    (``"<inline box([0, 0], [1, 1])>"``): under its empty name only the first of them was kept."""
     out: dict[str, Box | Ball] = {}
 
     def walk(n: Formula) -> None:
         if isinstance(n, InRegion):
-            out.setdefault(n.region.name, n.region)
+            r = n.region
+            key = r.name or f"<inline {r.kind}{(r.lo, r.hi) if isinstance(r, Box) else (r.center, r.radius)}>"
+            out.setdefault(key, r)
         for c in children(n):
             walk(c)
 

@@ -125,7 +125,7 @@ def region_text(r: object) -> str:
 def spec_source(task: Formula | None, safety: Formula | None, regions: dict) -> str:
     """A complete, re-parseable ``.stl`` text (regions, then task and safety)."""
     lines = [f"region {name} = {region_text(type(r)('', *_region_args(r)))}" for name, r in regions.items()
-             if name]  # unnamed (inline) regions print where they are used
+             if r.name]  # unnamed (inline) regions print where they are used
     if task is not None:
         lines.append(f"task = {formula_text(task)}")
     if safety is not None:
