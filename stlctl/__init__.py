@@ -5,7 +5,7 @@ The public API is imported lazily (``import stlctl`` stays fast: no torch until 
     import stlctl
     spec = stlctl.load_spec("point_mass_reach", robot="point_mass")
     robot = stlctl.load_robot("point_mass")
-    ctrl = stlctl.Controller.load("runs/my_run")
+    ctrl = stlctl.Controller.load("runs/my_run")      # or: ctrl = stlctl.train("point_mass_reach", "point_mass")
 
 See ``docs/api.md``.
 """
@@ -25,11 +25,15 @@ _LAZY = {
     "load_robot": "stlctl.api.controller",
     "Controller": "stlctl.api.controller",
     "UserError": "stlctl.errors",
+    "train": "stlctl.api.learn",
+    "resume": "stlctl.api.learn",
 }
-__all__ = ["__version__", "load_spec", "Spec", "SignalShapeError", "load_robot", "Controller", "UserError"]
+__all__ = ["__version__", "load_spec", "Spec", "SignalShapeError", "load_robot", "Controller", "UserError", "train",
+           "resume"]
 
 if TYPE_CHECKING:
     from stlctl.api.controller import Controller, load_robot
+    from stlctl.api.learn import resume, train
     from stlctl.api.spec_api import SignalShapeError, Spec, load_spec
     from stlctl.errors import UserError
 

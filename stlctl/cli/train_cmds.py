@@ -17,19 +17,11 @@ RunArg = Annotated[Path, typer.Argument(help="Run directory.")]
 
 def _overrides(sets: list[str] | None, preset: str | None = None, **options: Any) -> dict[str, Any]:
     """``--preset``'s settings, then ``--set`` items and the dedicated options (``--seed``, ...) on top,
-    as one override mapping (applied after the robot's ``train:`` section)."""
+    as one override mapping (applied after the robot's ``train:`` section): what ``stlctl.train`` builds."""
+    from stlctl.api.learn import overrides
     from stlctl.settings import parse_sets
 
-    cli = parse_sets(sets or [])
-    cli.update({k: v for k, v in options.items() if v is not None})
-    if preset is None:
-        return cli
-    from stlctl.loop.config import resolve
-    from stlctl.presets import load_preset, merged
-
-    p = load_preset(preset)
-    resolve(p.settings, f"{p.path}: settings")  # a bad key or value is named in the preset's file
-    return merged(p, cli)
+    return overrides(parse_sets(sets or []), preset, **options)
 
 
 @app.command()
