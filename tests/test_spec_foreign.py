@@ -253,3 +253,28 @@ def test_every_inline_region_is_among_the_spec_regions() -> None:
     assert [(r.name, r.kind) for r in regions] == [("goal", "ball"), ("", "box"), ("", "ball")]
     assert parse_spec(s.to_source(), "again.stl", {"p": 2}).formula == s.formula  # inline ones still print inline
     assert s.to_source().count("region ") == 1
+
+
+@pytest.mark.parametrize("inner,labels", [
+    ("max(p.x, p.y) <= 1", ["p.x <= 1", "p.y <= 1"]),  # was "max() is not polynomial"
+    ("1 >= max(p)", ["1 >= p.x", "1 >= p.y"]),
+    ("min(p.x, 1 - p.y) > 0", ["p.x > 0", "1 - p.y > 0"]),
+    ("max(abs(p.x), abs(p.y)) <= 2", ["p.x <= 2", "-p.x <= 2", "p.y <= 2", "-p.y <= 2"]),
+    ("not (max(p.x, p.y) > 1)", ["p.x <= 1", "p.y <= 1"]),
+])
+def test_max_below_and_min_above_a_bound_are_rows(inner: str, labels: list[str]) -> None:
+    import torch
+
+    from stlctl.spec.robustness import compile_formula
+
+    s = parse_spec(f"task = true\nsafety = G[0, 3] ({inner})", "t.stl", {"p": 2})
+    assert [b.label for b in s.barriers] == labels
+    p = torch.randn(500, 1, 2, generator=torch.Generator().manual_seed(1), dtype=torch.float64) * 2
+    rho = compile_formula(s.safety.child).traces({"p": p})["root"][:, 0]
+    torch.testing.assert_close(torch.stack([b.value({"p": p[:, 0]}) for b in s.barriers], -1).min(-1).values, rho)
+
+
+@pytest.mark.parametrize("inner", ["max(p.x, p.y) >= 1", "min(p.x, p.y) <= 1"])
+def test_max_above_or_min_below_a_bound_is_still_refused(inner: str) -> None:
+    with pytest.raises(SafetyClassError, match="not polynomial"):  # a disjunction
+        parse_spec(f"task = true\nsafety = G[0, 3] ({inner})", "t.stl", {"p": 2})

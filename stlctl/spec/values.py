@@ -249,7 +249,8 @@ def safety_atoms(f: Formula) -> list[Predicate | InRegion] | None:
     """``f`` as atoms whose conjunction it is, for the safety filter's rows; None when it is no atom.
 
     ``not (a >= b)`` is ``a < b`` and ``not (p in r)`` is ``p not in r`` (the same robustness and verdict);
-    ``abs(E) <= c`` is ``E <= c and -E <= c`` (its robustness ``c - |E|`` is the smaller of theirs).
+    ``abs(E) <= c`` is ``E <= c and -E <= c``, ``max(a, b) <= c`` is ``a <= c and b <= c`` and ``min(a, b) >= c``
+    is ``a >= c and b >= c`` (the robustness is the smallest of theirs in each case).
     """
     if isinstance(f, Not) and isinstance(f.child, (Predicate, InRegion)):
         g = f.child
@@ -258,12 +259,27 @@ def safety_atoms(f: Formula) -> list[Predicate | InRegion] | None:
         return None
     if isinstance(f, InRegion):
         return [f]
-    left = f.op in ("<=", "<")  # abs on the side that must stay small
-    small = f.lhs if left else f.rhs
-    if not (isinstance(small, Call) and small.fn == "abs"):
+    left = f.op in ("<=", "<")  # which side must stay small
+    small, big = (f.lhs, f.rhs) if left else (f.rhs, f.lhs)
+    split_small = isinstance(small, Call) and small.fn in ("abs", "max")
+    if not (split_small or (isinstance(big, Call) and big.fn == "min")):
         return [f]
-    e = small.args[0]
-    return [_compare(x, f.op, f.rhs, f) if left else _compare(f.lhs, f.op, x, f) for x in (e, neg(e, f.pos))]
+    parts, keep = (_parts(small), big) if split_small else (_parts(big), small)  # type: ignore[arg-type]
+    out: list[Predicate | InRegion] = []
+    for x in parts:  # each part takes the place of the call, on its side of the comparison
+        lhs, rhs = (x, keep) if left == split_small else (keep, x)
+        out += safety_atoms(_compare(lhs, f.op, rhs, f)) or []
+    return out
+
+
+def _parts(call: Call) -> list[Expr]:
+    """``abs(E)`` -> ``E, -E``; ``max``/``min`` of scalars -> the scalars, of one vector -> its components."""
+    if call.fn == "abs":
+        return [call.args[0], neg(call.args[0], call.pos)]
+    if len(call.args) == 1 and call.args[0].shape:
+        v = call.args[0]
+        return [component(v, i, call.pos, f"[{i}]") for i in range(v.shape)]
+    return list(call.args)
 
 
 def _compare(lhs: Expr, op: str, rhs: Expr, like: Predicate) -> Predicate:
