@@ -76,3 +76,21 @@ def test_resume_of_a_folder_that_is_no_run(tmp_path: Path) -> None:
         stlctl.resume(tmp_path)
     with pytest.raises(stlctl.UserError, match="no run directory"):
         stlctl.resume(tmp_path / "missing")
+
+
+def test_a_run_without_a_policy_says_how_to_continue(tmp_path: Path) -> None:
+    """'has no trained policy yet (run stlctl train or train-policy)' left out the command that goes on
+    from where the run is: 'stlctl train --resume RUN' (qa)."""
+    from typer.testing import CliRunner
+
+    from stlctl.cli import app
+
+    run = tmp_path / "r"
+    res = CliRunner().invoke(app, ["collect", "point_mass_reach", "--robot", "point_mass", "--run", str(run),
+                                   "--set", "n_init_runs=2"])
+    assert res.exit_code == 0, res.output
+    for args in (["eval", str(run)], ["export", str(run), "--out", str(tmp_path / "x")]):
+        res = CliRunner().invoke(app, args)
+        assert res.exit_code == 1 and f"stlctl train --resume {run}" in res.output, res.output
+    with pytest.raises(stlctl.UserError, match="train --resume"):
+        stlctl.Controller.load(run)

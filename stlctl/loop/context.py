@@ -94,7 +94,8 @@ class RunContext:
         """``cycle`` if it has a model and a policy, or (None) the last cycle that has both."""
         done = self.run.trained_cycles()
         if not done:
-            raise NoCycleError(f"{self.run.path} has no trained policy yet (run stlctl train or train-policy)")
+            raise NoCycleError(f"{self.run.path} has no trained policy yet: continue its training with "
+                              f"'stlctl train --resume {self.run.path}' (or its steps, train-model then train-policy)")
         k = done[-1] if cycle is None else int(cycle)
         if k not in done:
             raise NoCycleError(f"cycle {k} has no policy; cycles with one: {', '.join(map(str, done))}")
