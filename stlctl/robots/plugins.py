@@ -30,8 +30,11 @@ loads. Every problem is a :class:`~stlctl.robots.descriptor.DescriptorError` on 
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import importlib
 import importlib.metadata
+import importlib.util
 import shutil
 import sys
 from pathlib import Path
@@ -59,10 +62,13 @@ def system_class(name: object, descriptor: Path | str, search_dir: Path | str | 
     """
     registry = systems()
     if isinstance(name, str) and name in registry:
-        if ":" in name:  # a user's class an earlier descriptor registered: is it this descriptor's module too?
-            where = Path(search_dir) if search_dir is not None else Path(descriptor).parent
-            _not_shadowed(name.partition(":")[0].strip().split(".")[0], where.resolve(), descriptor)
-        return registry[name]
+        if ":" not in name:
+            return registry[name]
+        # a user's class an earlier descriptor registered: is it this descriptor's module too?
+        where = Path(search_dir) if search_dir is not None else Path(descriptor).parent
+        _not_shadowed(name.partition(":")[0].strip().split(".")[0], where.resolve(), descriptor)
+        if not _edited(name.partition(":")[0].strip()):
+            return registry[name]
     if not isinstance(name, str) or not name.strip():
         raise _err(descriptor, f"expected a system name or 'package.module:ClassName', got {name!r}")
     eps = {ep.name: ep for ep in entry_points()}
@@ -113,6 +119,9 @@ def import_class(target: str, directory: Path, descriptor: Path | str) -> object
     try:
         with to_stderr():  # a module may print when imported
             module = importlib.import_module(module_name)
+            if _edited(module_name):  # changed on disk since imported (a notebook): the new code, which the run copies
+                _drop_bytecode(module)
+                module = importlib.reload(module)
     except ModuleNotFoundError as exc:
         if exc.name is not None and (module_name == exc.name or module_name.startswith(exc.name + ".")):
             raise _err(descriptor, f"no module {module_name!r} in {directory} (the descriptor's directory) "
@@ -123,6 +132,7 @@ def import_class(target: str, directory: Path, descriptor: Path | str) -> object
     finally:
         if added:
             sys.path.remove(str(directory))
+    _IMPORTED[module_name] = _source_digest(module)
     obj: object = module
     for part in attr.split("."):
         if not hasattr(obj, part):
@@ -130,6 +140,37 @@ def import_class(target: str, directory: Path, descriptor: Path | str) -> object
             raise _err(descriptor, f"module {module_name!r} ({where}) has no attribute {attr!r}")
         obj = getattr(obj, part)
     return obj
+
+
+# module name -> digest of its source when stlctl imported it, to notice a module edited since
+_IMPORTED: dict[str, str | None] = {}
+
+
+def _source_digest(module: object) -> str | None:
+    where = getattr(module, "__file__", None)
+    try:
+        return hashlib.sha256(Path(where).read_bytes()).hexdigest() if where else None
+    except OSError:
+        return None
+
+
+def _drop_bytecode(module: object) -> None:
+    """Remove the module's cached ``.pyc``: an edit within the same second and of the same size (gain
+    0.1 -> 0.5) passes the cache's mtime-and-size check, and reload would run the old code."""
+    where = getattr(module, "__file__", None)
+    if where:
+        with contextlib.suppress(OSError, ValueError, NotImplementedError):
+            Path(importlib.util.cache_from_source(where)).unlink(missing_ok=True)
+
+
+def _edited(module_name: str) -> bool:
+    """Whether the user's module stlctl imported has other source on disk now: Python would keep
+    running the old code (it imports a module once), while a run directory copies the new file."""
+    module = sys.modules.get(module_name)
+    if module is None or module_name not in _IMPORTED:
+        return False
+    now = _source_digest(module)
+    return now is not None and now != _IMPORTED[module_name]
 
 
 def _not_shadowed(top: str, directory: Path, descriptor: Path | str) -> None:
