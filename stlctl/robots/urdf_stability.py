@@ -23,6 +23,9 @@ import numpy as np
 # its descriptor: in (1, 2) the damping over-corrects within a substep but still decays).
 SAFETY_FACTOR = 1.25
 LIMIT = 2.0 / SAFETY_FACTOR
+# kg*m^2 (kg for a prismatic joint): below, the URDF gave the joint's subtree no inertia about its axis
+# (all-zero <inertia> with the mass on the axis); PyBullet then never moves it (u = 0.5 N*m for 1 s: 0 rad)
+MIN_INERTIA = 1e-9
 
 
 def effective_inertia(mass_matrix: np.ndarray) -> np.ndarray:
@@ -46,7 +49,8 @@ def _round_down(x: float) -> float:
 def damping_warnings(robot: Any) -> list[str]:
     """Human-readable warnings, one per controlled joint of a ``system: urdf`` descriptor whose
     damping ``d`` and effective inertia ``I`` (at the centre of the init box) give
-    ``d * h / I >= LIMIT`` for the physics substep ``h = dt / substeps``. Empty for stable arms, for
+    ``d * h / I >= LIMIT`` for the physics substep ``h = dt / substeps``, and one per joint with no
+    inertia at all (``I <= MIN_INERTIA``, which PyBullet never moves). Empty for stable arms, for
     ``control: velocity`` and for every other system. Each names the descriptor, so the caller only
     adds ``warning:``."""
     if robot.system != "urdf" or robot.extra["control"] == "velocity":
@@ -68,6 +72,12 @@ def damping_warnings(robot: Any) -> list[str]:
     model, names = robot.extra["model"], robot.extra["joints"]
     found = []
     for name, d, inert in zip(names, damping, inertia, strict=True):
+        if inert <= MIN_INERTIA:  # PyBullet leaves such a joint where it is, whatever the torque
+            shown = f"{inert:.3g}" if inert > 1e-12 else "0"  # effective_inertia's floor for a singular matrix
+            found.append(f"{robot.path}: joint {name}: its effective inertia is {shown} at the centre of the init "
+                         "box: PyBullet does not move a joint without inertia, whatever the control; "
+                         "give its link a nonzero <inertia> or a mass off the joint axis in the URDF")
+            continue
         if d <= 0 or d * h / inert < LIMIT:
             continue
         prismatic = model.joint(name).kind == "prismatic"
