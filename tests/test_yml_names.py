@@ -32,3 +32,11 @@ def test_yml_descriptors_and_presets_are_found_by_name(tmp_path, monkeypatch):
     assert r.exit_code == 0 and "│ arm " in r.output, r.output
     r = CliRunner().invoke(app, ["settings", "--preset", "quick", "--changed"], env={"COLUMNS": "300"})
     assert r.exit_code == 0 and "n_init_runs" in r.output and "7" in r.output, r.output
+
+
+def test_a_folder_given_to_load_robot_finds_yml_too(tmp_path):
+    from stlctl.robots.descriptor import list_descriptors, load_robot
+
+    (tmp_path / "arm.yml").write_text(yaml.safe_dump(ROBOT))
+    assert [p.name for p in list_descriptors(tmp_path)] == ["arm.yml"]
+    assert load_robot("arm", tmp_path).name == "arm"

@@ -97,7 +97,7 @@ def list_descriptors(directory: Path | None = None) -> list[Path]:
     packaged ones, first wins (:mod:`stlctl.resources`)."""
     if directory is None:
         return [p for p, _ in robot_index().values()]
-    return sorted(directory.glob("*.yaml"))
+    return sorted([*directory.glob("*.yaml"), *directory.glob("*.yml")])
 
 
 def resolve_robot_path(name_or_path: str, directory: Path | None = None) -> Path:
@@ -108,7 +108,9 @@ def resolve_robot_path(name_or_path: str, directory: Path | None = None) -> Path
         if not p.exists():
             raise DescriptorError(p, "", "no such file")
         return p
-    cand = find_robot(name_or_path) if directory is None else directory / f"{name_or_path}.yaml"
+    cand = (find_robot(name_or_path) if directory is None else next(
+        (directory / f"{name_or_path}{s}" for s in (".yaml", ".yml") if (directory / f"{name_or_path}{s}").exists()),
+        None))
     if cand is None or not cand.exists():
         known = ", ".join(x.stem for x in list_descriptors(directory)) or "none"
         raise DescriptorError(name_or_path, "", f"unknown robot (known: {known}; or give a path to a .yaml)")
