@@ -43,6 +43,7 @@ import numpy as np
 import torch
 
 from stlctl.errors import UserError
+from stlctl.loop.episode import check_finite_state
 from stlctl.resources import find_spec
 from stlctl.robots.descriptor import RobotSpec, load_robot
 from stlctl.spec import Spec, load_spec, parse_spec
@@ -186,6 +187,7 @@ class STLEnv(_Base):
         else:
             x0 = self.system.sample_initial_state(self.np_random)
         x = np.asarray(self.system.reset(x0), dtype=np.float64)
+        check_finite_state(self.system, x, x0, 0, None)  # a diverged simulation is an error, not an observation
         self._trace = [x]
         self._last = self.robustness() if self.reward_kind == "dense" else 0.0
         return self._obs(x), {"t": 0}
@@ -197,6 +199,7 @@ class STLEnv(_Base):
             raise EpisodeOrderError("stlctl.gym: the episode is over; call reset()")
         u = self.system.clip(self._vector(action, self.robot.control_names, "the action"))
         x = np.asarray(self.system.step(u), dtype=np.float64)
+        check_finite_state(self.system, x, self._trace[0], len(self._trace), u)
         self._trace.append(x)
         t = len(self._trace) - 1
         done = t == self.steps

@@ -46,3 +46,18 @@ def test_a_diverging_simulation_names_the_descriptor(tmp_path: Path, robot: dict
     assert f"{descriptor}: robot {robot['name']}: the simulation reached a non-finite state" in errors[0]
     assert "dt, substeps, controls or init" in errors[0]
     assert not list((run / "data").glob("*.npz"))  # nothing was recorded that a resume would trust
+
+
+def test_the_gym_bridge_raises_instead_of_returning_a_nan_observation(tmp_path: Path) -> None:
+    """stlctl.gym handed the diverged state to the agent as an observation (inf, then NaN rewards)."""
+    from stlctl import gym as stlgym
+    from stlctl.errors import UserError
+
+    descriptor = tmp_path / "robot.yaml"
+    descriptor.write_text(yaml.safe_dump(POINT_MASS))
+    import numpy as np
+
+    env = stlgym.make("task = F[0, 3] (p.x >= 100)\nsafety = G[0, 3] (p.y >= -1000)\n", descriptor, dtype=np.float64)
+    env.reset(seed=0)
+    with pytest.raises(UserError, match="the simulation reached a non-finite state"):
+        env.step(np.array([1e250, 1e250]))  # 1e250 m/s^2 for 1e100 s: the position overflows

@@ -120,7 +120,7 @@ def run_episode(system: System, x0: np.ndarray, steps: int, agent: Agent, stop: 
     if seed is not None:
         system.seed_run(seed)
     x = system.reset(np.asarray(x0, dtype=np.float64))
-    _check_finite(system, x, x0, 0, None)
+    check_finite_state(system, x, x0, 0, None)
     agent.reset()
     states, controls = [x], []
     ep = Episode(np.empty(0), np.empty(0))
@@ -135,7 +135,7 @@ def run_episode(system: System, x0: np.ndarray, steps: int, agent: Agent, stop: 
             ep.filter_infos.append(info["filter"])
         u = system.clip(u)
         x = system.step(u)
-        _check_finite(system, x, x0, t + 1, u)
+        check_finite_state(system, x, x0, t + 1, u)
         states.append(x)
         controls.append(u)
     else:
@@ -146,7 +146,7 @@ def run_episode(system: System, x0: np.ndarray, steps: int, agent: Agent, stop: 
     return ep
 
 
-def _check_finite(system: System, x: np.ndarray, x0: np.ndarray, t: int, u: np.ndarray | None) -> None:
+def check_finite_state(system: System, x: np.ndarray, x0: np.ndarray, t: int, u: np.ndarray | None) -> None:
     """A state with NaN or inf ends the command naming the robot: the simulation diverged (a huge dt,
     control box or initial speed). Kept, it was blamed on the run's data file ("remove the file and
     resume", which diverges again) or on the model's transitions."""
