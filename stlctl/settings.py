@@ -220,6 +220,7 @@ def parse_sets(sets: list[str]) -> dict[str, Any]:
                 raise SettingsError(f"--set {item!r}: {p} is a setting, not a section")
         try:
             d[parts[-1]] = yaml.safe_load(value)
-        except yaml.YAMLError as exc:
-            raise SettingsError(f"--set {item!r}: the value is not valid YAML ({exc})") from None
+        except yaml.YAMLError as exc:  # its text spans lines (a caret under the value): the problem only
+            why = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+            raise SettingsError(f"--set {item!r}: the value is not valid YAML ({why})") from None
     return out

@@ -66,6 +66,7 @@ def test_a_folder_of_another_sweep_is_refused(tmp_path: Path) -> None:
 
     trials = [Trial("s__s0", "/s.stl", 0)]
     save_manifest(tmp_path, open_manifest(tmp_path, "unicycle", {"cycles": 1}, trials))
+    (tmp_path / "s__s0").mkdir()  # a trial has started (a manifest whose trials never started is replaced)
     with pytest.raises(SweepError, match="use another --out"):
         open_manifest(tmp_path, "unicycle", {"cycles": 2}, trials)
 

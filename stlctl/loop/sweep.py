@@ -26,6 +26,7 @@ from stlctl.errors import UserError
 from stlctl.runlock import safe_name
 
 MANIFEST = "sweep.json"
+MAX_SEEDS = 100_000
 
 
 class SweepError(UserError):
@@ -43,7 +44,7 @@ class Trial:
 
     def point(self) -> str:
         """The grid point as ``key=value,...`` (``-`` without a grid): the aggregation's group key."""
-        return ",".join(f"{k}={_text(v)}" for k, v in self.grid.items()) or "-"
+        return point_text(self.grid)
 
     def overrides(self, base: dict[str, Any]) -> dict[str, Any]:
         """``base`` (the shared --set overrides) with this point's values and its seed, nested by dots."""
@@ -61,15 +62,22 @@ def _text(v: Any) -> str:
     return yaml.safe_dump(v, default_flow_style=True, width=10**6).strip().removesuffix("...").strip()
 
 
+def point_text(grid: dict[str, Any]) -> str:
+    """``key=value,...`` with each value as YAML writes it (as typed: ``true``, ``[16]``), ``-`` for none."""
+    return ",".join(f"{k}={_text(v)}" for k, v in grid.items()) or "-"
+
+
 def parse_seeds(text: str) -> list[int]:
     """``"0-9"``, ``"3"``, ``"0,2,5-7"`` -> sorted distinct seeds."""
     seeds: set[int] = set()
     for part in filter(None, (p.strip() for p in text.split(","))):
-        m = re.fullmatch(r"(\d+)(?:-(\d+))?", part)
+        m = re.fullmatch(r"(\d+)\s*(?:-\s*(\d+))?", part)
         if m is None or (m.group(2) is not None and int(m.group(2)) < int(m.group(1))):
             raise SweepError(f"--seeds {text!r}: expected seeds like 0-9 or 0,3,5-7, not {part!r}")
-        lo = int(m.group(1))
-        seeds.update(range(lo, int(m.group(2) or lo) + 1))
+        lo, hi = int(m.group(1)), int(m.group(2) or m.group(1))
+        if hi - lo + 1 > MAX_SEEDS:  # the set would fill the memory before any trial ran
+            raise SweepError(f"--seeds {text!r}: {part} is {hi - lo + 1} seeds; at most {MAX_SEEDS} in one sweep")
+        seeds.update(range(lo, hi + 1))
     if not seeds:
         raise SweepError(f"--seeds {text!r}: no seeds")
     return sorted(seeds)
@@ -107,8 +115,13 @@ def parse_grid(items: list[str]) -> dict[str, list[Any]]:
             raise SweepError(f"--grid {item!r}: {key} is given twice (seeds go in --seeds)")
         try:
             grid[key] = [_number(yaml.safe_load(v)) for v in _split_top(values)]
-        except yaml.YAMLError as exc:
-            raise SweepError(f"--grid {item!r}: a value is not valid YAML ({exc})") from None
+        except yaml.YAMLError as exc:  # its text spans lines (a caret under the value): the problem only
+            why = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+            raise SweepError(f"--grid {item!r}: a value is not valid YAML ({why})") from None
+        texts = [_text(v) for v in grid[key]]
+        twice = next((t for i, t in enumerate(texts) if t in texts[:i]), None)
+        if twice is not None:  # else "two trials would share the run directory ... give specs other names"
+            raise SweepError(f"--grid {item!r}: the value {twice} is given twice")
     return grid
 
 
@@ -162,14 +175,27 @@ def read_manifest(out: Path) -> dict[str, Any] | None:
 def open_manifest(out: Path, robot: str, base: dict[str, Any], trials: list[Trial]) -> dict[str, Any]:
     """The manifest of ``out`` with ``trials`` added; a folder holding a sweep with another robot or
     other shared settings is refused (its runs would not be comparable)."""
-    doc = read_manifest(out) or {"robot": robot, "settings": base, "trials": {}}
+    fresh = {"robot": robot, "settings": base, "trials": {}}
+    doc = read_manifest(out) or fresh
     if doc.get("robot") != robot or doc.get("settings") != base:
-        raise SweepError(f"{out} holds a sweep with --robot {doc.get('robot')} and settings "
-                         f"{json.dumps(doc.get('settings'))}; this one has --robot {robot} and "
-                         f"{json.dumps(base)}: use another --out")
+        if not any((out / name).exists() for name in doc["trials"]):
+            doc = fresh  # no trial of it ever started (Ray missing or unreachable, Ctrl-C): nothing to compare
+        else:
+            raise SweepError(f"{out} holds a sweep with --robot {doc.get('robot')} and settings "
+                             f"{json.dumps(doc.get('settings'))}; this one has --robot {robot} and "
+                             f"{json.dumps(base)}: use another --out")
     for t in trials:
         entry = doc["trials"].setdefault(t.name, {})
-        entry.update({k: v for k, v in asdict(t).items() if k != "name"})
+        plan = json.loads(json.dumps({k: v for k, v in asdict(t).items() if k != "name"}))
+        was = {k: entry[k] for k in ("spec", "grid") if k in entry}
+        if was and was != {k: plan[k] for k in was} and (out / t.name).exists():
+            # the name keeps only each grid key's last part and the spec's stem: improve.lr=0.01 and
+            # model.lr=0.01, or two specs called reach.stl, share it; skipping it as done would
+            # report one setting's run under the other's
+            raise SweepError(f"{out / t.name} was trained with spec {was.get('spec')} and grid point "
+                             f"{json.dumps(was.get('grid'))}; this sweep plans it with spec {t.spec} and "
+                             f"grid point {json.dumps(plan['grid'])}: use another --out")
+        entry.update(plan)
         entry.setdefault("status", "pending")
     return doc
 

@@ -17,7 +17,7 @@ from stlctl.atomic import atomic_write_text
 from stlctl.errors import UserError
 from stlctl.loop.evaluate import CycleEval
 from stlctl.loop.report import cycle_rows, spread_markdown
-from stlctl.loop.sweep import MANIFEST, SweepError, read_manifest
+from stlctl.loop.sweep import MANIFEST, SweepError, point_text, read_manifest
 from stlctl.runs import RunDir
 
 CSV_NAME = "sweep_report.csv"
@@ -34,7 +34,7 @@ def _groups(out: Path, doc: dict[str, Any]) -> tuple[dict[tuple[str, str], list[
     groups: dict[tuple[str, str], list[tuple[int, list[CycleEval]]]] = {}
     missing = []
     for name, t in sorted(doc["trials"].items()):
-        point = ",".join(f"{k}={v}" for k, v in (t.get("grid") or {}).items()) or "-"
+        point = point_text(t.get("grid") or {})  # as the sweep command prints it (true, not Python's True)
         run_dir = out / name
         error = t.get("error")
         try:
