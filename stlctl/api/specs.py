@@ -142,7 +142,9 @@ def render_scene(name: str | Path, out_path: Path, spec: Path | None = None, wid
     out_path = Path(out_path)
     _check_output(out_path, width, height)
     rob = load_robot(name)
-    regions = list(load_spec(spec, rob).all_regions().values()) if spec else []
+    # a packaged spec by name, as check and train take it (was: "no such spec file" with the hint to give
+    # the very name given)
+    regions = list(load_spec(find_spec(spec) or spec, rob).all_regions().values()) if spec else []
     system = rob.make_system()
     try:
         system.reset(system.sample_initial_state(np.random.default_rng(0)))
