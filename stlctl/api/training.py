@@ -166,11 +166,22 @@ def report_text(run_dirs: list[Path]) -> str:
         parts += [f"\n{run.path} (seed {seed})", table_markdown(rows), phase_line(run)]
         if collected:
             parts += ["system runs (collection):", collection_markdown(collected)]
-    if len(opened) > 1:
-        parts += ["\nacross runs: mean (min-max)", spread_markdown(all_rows)]
-        if any(all_collected):
-            parts += ["system runs (collection) across runs: summed; worst barrier of all",
-                      collection_spread_markdown(all_collected)]
+    # The spread is over the seeds of one task: runs of other specs or robots get a spread each (a mean
+    # of fire-fighting's and the point mass's success rates would read as one task's spread).
+    tasks: dict[tuple[str, str], list[int]] = {}
+    for i, run in enumerate(opened):
+        cfg = run.config()
+        tasks.setdefault((Path(str(cfg.get("spec") or "?")).stem, str(cfg.get("robot") or "?")), []).append(i)
+    for (spec, robot), idx in tasks.items() if len(opened) > 1 else ():
+        if len(idx) < 2:
+            continue
+        head = "across runs" if len(tasks) == 1 else f"across runs of {spec} on {robot}"
+        parts += [f"\n{head}: mean (min-max)", spread_markdown([all_rows[i] for i in idx])]
+        if any(all_collected[i] for i in idx):
+            parts += [f"system runs (collection) {head}: summed; worst barrier of all",
+                      collection_spread_markdown([all_collected[i] for i in idx])]
+    if len(tasks) > 1 and all(len(idx) < 2 for idx in tasks.values()):
+        parts.append("\nno spread across runs: each run is of another spec or robot")
     return "\n".join(parts)
 
 
