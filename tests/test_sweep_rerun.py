@@ -9,6 +9,7 @@
 - ``--seeds 0-99999999999`` filled the memory (no error); a bad YAML ``--grid``/``--set`` value was a
   five-line message; ``--grid k=8,8`` blamed the spec names.
 - The report wrote grid points in Python's spelling (``True``, ``None``), not as the sweep prints them.
+- ``stlctl report RUN SWEEP_DIR`` said the sweep folder "is incomplete: config.yaml is missing".
 """
 
 from __future__ import annotations
@@ -95,3 +96,12 @@ def test_the_report_spells_grid_points_as_the_sweep_does(tmp_path: Path) -> None
     assert "grid point eval_overlap=true,policy.init=null (seeds 0)" in r.output
     rows = list(csv.DictReader((out / "sweep_report.csv").open()))
     assert rows and {row["grid_point"] for row in rows} == {"eval_overlap=true,policy.init=null"}
+
+
+def test_a_sweep_folder_among_run_directories_is_said_to_be_one(tmp_path: Path) -> None:
+    from stlctl.loop.sweep import Trial
+
+    out = tmp_path / "sw"
+    save_manifest(out, open_manifest(out, "/x/unicycle.yaml", {}, [Trial("s__s0", "/x/s.stl", 0)]))
+    r = CliRunner().invoke(app, ["report", str(REPO / "docs" / "runs" / "ffD_s0"), str(out)])
+    assert r.exit_code == 1 and f"{out} is a sweep folder: report it alone" in r.output, r.output  # was: incomplete

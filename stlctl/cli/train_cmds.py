@@ -211,6 +211,11 @@ def report_cmd(
             out.print(text, markup=False, soft_wrap=True)
             out.print(f"\nCSV: {csv_path}", markup=False)
             return
+        if len(runs) > 1 and (folder := next((r for r in runs if is_sweep(r)), None)) is not None:
+            from stlctl.api.sweep import SweepError  # was: "FOLDER is incomplete: config.yaml is missing"
+
+            raise SweepError(f"{folder} is a sweep folder: report it alone (stlctl report {folder}); the other "
+                             "arguments are run directories")
         if as_json:
             from stlctl.api.jsonout import dumps
             from stlctl.api.scripting import report_doc
