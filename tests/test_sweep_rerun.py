@@ -105,3 +105,20 @@ def test_a_sweep_folder_among_run_directories_is_said_to_be_one(tmp_path: Path) 
     save_manifest(out, open_manifest(out, "/x/unicycle.yaml", {}, [Trial("s__s0", "/x/s.stl", 0)]))
     r = CliRunner().invoke(app, ["report", str(REPO / "docs" / "runs" / "ffD_s0"), str(out)])
     assert r.exit_code == 1 and f"{out} is a sweep folder: report it alone" in r.output, r.output  # was: incomplete
+
+
+def test_the_same_spec_at_another_path_is_the_same_trial(tmp_path: Path) -> None:
+    from stlctl.loop.sweep import Trial
+
+    old, new, other = tmp_path / "a" / "s.stl", tmp_path / "b" / "s.stl", tmp_path / "c" / "s.stl"
+    for f, text in ((old, "spec one"), (new, "spec one"), (other, "spec two")):
+        f.parent.mkdir()
+        f.write_text(text)
+    out = tmp_path / "sw"
+    save_manifest(out, open_manifest(out, "r.yaml", {}, [Trial("s__s0", str(old), 0)]))
+    (out / "s__s0").mkdir()
+    (out / "s__s0" / "spec.stl").write_text("spec one")  # the run's own copy of its spec
+    doc = open_manifest(out, "r.yaml", {}, [Trial("s__s0", str(new), 0)])  # a new installation: resumable
+    assert doc["trials"]["s__s0"]["spec"] == str(new)
+    with pytest.raises(SweepError, match="was trained with spec"):
+        open_manifest(out, "r.yaml", {}, [Trial("s__s0", str(other), 0)])  # another spec of that name

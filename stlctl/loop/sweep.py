@@ -172,6 +172,13 @@ def read_manifest(out: Path) -> dict[str, Any] | None:
     return doc
 
 
+def _same_text(a: Path, b: str | Path) -> bool:
+    try:
+        return Path(a).read_bytes() == Path(b).read_bytes()
+    except OSError:
+        return False
+
+
 def open_manifest(out: Path, robot: str, base: dict[str, Any], trials: list[Trial]) -> dict[str, Any]:
     """The manifest of ``out`` with ``trials`` added; a folder holding a sweep with another robot or
     other shared settings is refused (its runs would not be comparable)."""
@@ -188,6 +195,9 @@ def open_manifest(out: Path, robot: str, base: dict[str, Any], trials: list[Tria
         entry = doc["trials"].setdefault(t.name, {})
         plan = json.loads(json.dumps({k: v for k, v in asdict(t).items() if k != "name"}))
         was = {k: entry[k] for k in ("spec", "grid") if k in entry}
+        moved = "spec" in was and was["spec"] != t.spec and _same_text(out / t.name / "spec.stl", t.spec)
+        if moved:  # the same spec at another path (a new installation, a copy): the same trial
+            was["spec"] = t.spec
         if was and was != {k: plan[k] for k in was} and (out / t.name).exists():
             # the name keeps only each grid key's last part and the spec's stem: improve.lr=0.01 and
             # model.lr=0.01, or two specs called reach.stl, share it; skipping it as done would
