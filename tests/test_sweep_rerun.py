@@ -122,3 +122,14 @@ def test_the_same_spec_at_another_path_is_the_same_trial(tmp_path: Path) -> None
     assert doc["trials"]["s__s0"]["spec"] == str(new)
     with pytest.raises(SweepError, match="was trained with spec"):
         open_manifest(out, "r.yaml", {}, [Trial("s__s0", str(other), 0)])  # another spec of that name
+
+
+@pytest.mark.parametrize("entry", [5, {"spec": 3, "seed": 0}, {"spec": "/s.stl", "seed": 0, "grid": [1]},
+                                   {"spec": "/s.stl", "seed": "a"}, {}])
+def test_a_damaged_manifest_entry_is_one_line(tmp_path: Path, entry: object) -> None:
+    (tmp_path / "sweep.json").write_text(json.dumps({"robot": "r", "settings": {}, "trials": {"x": entry}}))
+    (tmp_path / "x").mkdir()
+    for args in (["report", str(tmp_path)], ["sweep", "point_mass_reach", "--robot", "point_mass", "--backend",
+                                            "local", "--seeds", "0", "--out", str(tmp_path)]):
+        r = CliRunner().invoke(app, args)
+        assert r.exit_code == 1 and "trial 'x' is not a trial entry" in r.output, r.output  # was: exit 70

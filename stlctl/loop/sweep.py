@@ -169,6 +169,11 @@ def read_manifest(out: Path) -> dict[str, Any] | None:
         raise SweepError(f"{path} is unreadable: {exc}") from None
     if not isinstance(doc, dict) or not isinstance(doc.get("trials"), dict):
         raise SweepError(f"{path}: not a stlctl sweep manifest (no 'trials' object)")
+    for name, t in doc["trials"].items():  # a hand-edited or damaged entry: named, not an AttributeError
+        ok = isinstance(t, dict) and isinstance(t.get("grid", {}), dict) and isinstance(t.get("spec"), str) \
+            and type(t.get("seed")) is int
+        if not ok:
+            raise SweepError(f"{path}: trial {name!r} is not a trial entry (an object with spec, seed and grid)")
     return doc
 
 
