@@ -10,6 +10,7 @@
   five-line message; ``--grid k=8,8`` blamed the spec names.
 - The report wrote grid points in Python's spelling (``True``, ``None``), not as the sweep prints them.
 - ``stlctl report RUN SWEEP_DIR`` said the sweep folder "is incomplete: config.yaml is missing".
+- A new installation (the packaged descriptor and specs at another path) made a sweep folder unresumable.
 """
 
 from __future__ import annotations
@@ -133,3 +134,19 @@ def test_a_damaged_manifest_entry_is_one_line(tmp_path: Path, entry: object) -> 
                                             "local", "--seeds", "0", "--out", str(tmp_path)]):
         r = CliRunner().invoke(app, args)
         assert r.exit_code == 1 and "trial 'x' is not a trial entry" in r.output, r.output  # was: exit 70
+
+
+def test_the_same_robot_descriptor_at_another_path_is_the_same_sweep(tmp_path: Path) -> None:
+    from stlctl.loop.sweep import Trial
+
+    old, new, other = tmp_path / "old.yaml", tmp_path / "new.yaml", tmp_path / "other.yaml"
+    old.write_text("name: r\n")
+    new.write_text("name: r\n")
+    other.write_text("name: q\n")
+    out, trials = tmp_path / "sw", [Trial("s__s0", "/s.stl", 0)]
+    save_manifest(out, open_manifest(out, str(old), {}, trials))
+    (out / "s__s0").mkdir()
+    (out / "s__s0" / "robot.yaml").write_text("name: r\n")  # the run's own copy of its descriptor
+    assert open_manifest(out, str(new), {}, trials)["robot"] == str(new)  # was: "use another --out"
+    with pytest.raises(SweepError, match="use another --out"):
+        open_manifest(out, str(other), {}, trials)

@@ -189,6 +189,9 @@ def open_manifest(out: Path, robot: str, base: dict[str, Any], trials: list[Tria
     other shared settings is refused (its runs would not be comparable)."""
     fresh = {"robot": robot, "settings": base, "trials": {}}
     doc = read_manifest(out) or fresh
+    runs = [out / name for name in doc["trials"] if (out / name / "robot.yaml").is_file()]
+    if doc.get("robot") != robot and runs and all(_same_text(r / "robot.yaml", robot) for r in runs):
+        doc["robot"] = robot  # the same descriptor at another path (a new installation): the same sweep
     if doc.get("robot") != robot or doc.get("settings") != base:
         if not any((out / name).exists() for name in doc["trials"]):
             doc = fresh  # no trial of it ever started (Ray missing or unreachable, Ctrl-C): nothing to compare
