@@ -25,7 +25,7 @@ from stlctl.atomic import atomic_write_text
 from stlctl.learn import checkpoint
 from stlctl.learn.checkpoint import CheckpointError
 from stlctl.learn.dynamics import DynamicsModel
-from stlctl.learn.model import train_model
+from stlctl.learn.model import TransitionsError, train_model
 from stlctl.runs import RunDirError
 
 if TYPE_CHECKING:
@@ -33,6 +33,7 @@ if TYPE_CHECKING:
     from stlctl.loop.rundata import RunData
 
 MANIFEST = "ensemble.json"
+REDRAWS = 100  # bootstrap draws a member may make before its data is reported too small
 
 
 def wanted(ctx: RunContext, k: int) -> bool:
@@ -49,10 +50,19 @@ def fit_members(ctx: RunContext, k: int, data: RunData,
     paths = []
     for i in range(cfg.cbf.ensemble):
         rng, seed = ctx.seeds.ensemble_member(k, i)
-        trans = data.transitions([runs[j] for j in rng.integers(0, len(runs), len(runs))]).to(cfg.device)
-        torch.manual_seed(seed)  # the member's initial weights
-        model = ctx.new_model().to(cfg.device)
-        train_model(model, trans, cfg.model, generator=torch.Generator(device=cfg.device).manual_seed(seed))
+        for draw in range(REDRAWS + 1):
+            trans = data.transitions([runs[j] for j in rng.integers(0, len(runs), len(runs))]).to(cfg.device)
+            torch.manual_seed(seed)  # the member's initial weights
+            model = ctx.new_model().to(cfg.device)
+            try:
+                train_model(model, trans, cfg.model, generator=torch.Generator(device=cfg.device).manual_seed(seed))
+                break
+            except TransitionsError:
+                # A draw of a few short runs (three runs, one e-stopped at its second step, drawn three
+                # times: 6 transitions) is too small for the held-out split although all the runs
+                # were not (the paper's model fitted them): draw again, from the same generator.
+                if draw == REDRAWS:
+                    raise
         model.cpu()
         path = cycle.path / f"ensemble-{i}.pt"
         checkpoint.save(model, path, {"cycle": k, "member": i, "transitions": len(trans)})
