@@ -155,8 +155,10 @@ def test_robustness_by_hand_rejects_holding_still(arm):
 def test_reference_satisfies_phi1(arm):
     rng = np.random.default_rng(7)
     start = time.perf_counter()
-    rho = np.array([phi1_robustness(run_reference(arm, arm.sample_initial_state(rng))) for _ in range(100)])
+    # 20 starts, as the URDF arms' references (tests/test_urdf_reference.py): 40 of the first 40 from
+    # this seed satisfy phi_1, the least by 0.042; 100 starts took 81 s of the suite
+    rho = np.array([phi1_robustness(run_reference(arm, arm.sample_initial_state(rng))) for _ in range(20)])
     elapsed = time.perf_counter() - start
-    print(f"reference: {int((rho > 0).sum())}/100 satisfy phi_1, min rho {rho.min():.4f}, "
+    print(f"reference: {int((rho > 0).sum())}/20 satisfy phi_1, min rho {rho.min():.4f}, "
           f"median {np.median(rho):.4f}, {elapsed:.1f} s")
-    assert (rho > 0).sum() >= 90
+    assert (rho > 0).sum() >= 19
