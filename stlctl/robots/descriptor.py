@@ -218,8 +218,8 @@ class _Validator:
             key = f"controls.{name}"
             if not isinstance(box, dict) or "low" not in box or "high" not in box:
                 raise self.err(key, "expected {low: number, high: number}")
-            if first_unknown(box, ("low", "high")) is not None:  # a typo (`hi: 3`) would be ignored silently
-                raise self.err(f"{key}.{first_unknown(box, ('low', 'high'))}", "unknown key (known: low, high)")
+            if (bad := first_unknown(box, ("low", "high"))) is not None:  # a typo (`hi: 3`) would be ignored silently
+                raise self.err(f"{key}.{bad}", "unknown key (known: low, high)")
             lo = number(self.path, f"{key}.low", box["low"])
             hi = number(self.path, f"{key}.high", box["high"])
             if lo > hi:

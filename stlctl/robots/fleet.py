@@ -77,8 +77,8 @@ def _starts(robot: Any, regions: dict[str, Region], n: int) -> list[tuple[Region
         if not isinstance(e, dict) or len({"region", "box"} & set(e)) != 1:
             raise DescriptorError(robot.path, key,
                                   "expected {region: NAME} or {box: {lo, hi}}, and heading_deg")
-        if first_unknown(e, START_KEYS) is not None:  # a misspelt heading_deg would be ignored silently
-            raise DescriptorError(robot.path, f"{key}.{first_unknown(e, START_KEYS)}",
+        if (bad := first_unknown(e, START_KEYS)) is not None:  # a misspelt heading_deg would be ignored silently
+            raise DescriptorError(robot.path, f"{key}.{bad}",
                                   f"unknown key (known: {', '.join(START_KEYS)})")
         if "region" in e:
             if not isinstance(e["region"], str) or e["region"] not in regions:

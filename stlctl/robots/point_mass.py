@@ -62,8 +62,8 @@ class PointMass(System):
                                   f"point_mass needs 2 controls [ax, ay], got {robot.n_control}")
         if not {"low", "high"} <= set(robot.init):  # else a KeyError when the first start is drawn
             raise DescriptorError(robot.path, "init", "expected {low: [...], high: [...]}")
-        if first_unknown(robot.init, ("low", "high")) is not None:  # sampled on low/high: another key is ignored
-            raise DescriptorError(robot.path, f"init.{first_unknown(robot.init, ('low', 'high'))}",
+        if (bad := first_unknown(robot.init, ("low", "high"))) is not None:  # sampled on low/high: others ignored
+            raise DescriptorError(robot.path, f"init.{bad}",
                                   "unknown key for system point_mass (known: low, high)")
         unknown = sorted(set(robot.params) - {"damping"}, key=str)
         if unknown:

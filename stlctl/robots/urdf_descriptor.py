@@ -153,8 +153,8 @@ def validate_extra(ctx: MapContext) -> dict[str, Any]:
     base = raw.get("base", {}) or {}
     if not isinstance(base, dict):
         raise _error(path, "base", "expected {position: [x, y, z], rpy: [roll, pitch, yaw]}")
-    if first_unknown(base, ("position", "rpy")) is not None:  # `positon:` would leave the arm at the origin
-        raise _error(path, f"base.{first_unknown(base, ('position', 'rpy'))}", "unknown key (known: position, rpy)")
+    if (bad := first_unknown(base, ("position", "rpy"))) is not None:  # `positon:` would leave the arm at the origin
+        raise _error(path, f"base.{bad}", "unknown key (known: position, rpy)")
     position = _vector(path, "base.position", base.get("position", [0.0, 0.0, 0.0]))
     rpy = _vector(path, "base.rpy", base.get("rpy", [0.0, 0.0, 0.0]))
     if len(ctx.state_names) != 2 * len(joints):
@@ -263,8 +263,8 @@ def check_descriptor(robot: Any) -> None:
                              f"{name} [{j.lower}, {j.upper}]")
     if not {"low", "high"} <= set(robot.init):
         raise _error(path, "init", "expected {low: [...], high: [...]}")
-    if first_unknown(robot.init, ("low", "high")) is not None:  # sampled on low/high: another key is ignored
-        raise _error(path, f"init.{first_unknown(robot.init, ('low', 'high'))}",
+    if (bad := first_unknown(robot.init, ("low", "high"))) is not None:  # sampled on low/high: another key is ignored
+        raise _error(path, f"init.{bad}",
                      "unknown key for system urdf (known: low, high)")
     if robot.sincos_pairs:  # the model would put two joint angles (or rates) on the unit circle
         raise _error(path, "structure.sincos", "an arm's state is joint positions and velocities, "
