@@ -5,6 +5,7 @@ dynamics). It is refused, naming both files; the same code again (a run director
 
 from __future__ import annotations
 
+import os
 import shutil
 import sys
 from pathlib import Path
@@ -12,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from stlctl.robots import plugins
 from stlctl.robots import system as system_mod
 from stlctl.robots.descriptor import load_robot
 from stlctl.robots.errors import DescriptorError
@@ -49,6 +51,7 @@ def _clean():
     system_mod._SYSTEMS.clear()
     system_mod._SYSTEMS.update(saved)
     sys.modules.pop(MODULE, None)
+    plugins._IMPORTED.pop(MODULE, None)
 
 
 def robot_dir(root: Path, name: str, sign: str, module: str = MODULE, package: bool = False) -> Path:
@@ -91,6 +94,23 @@ def test_a_module_named_as_the_standard_librarys_is_refused(tmp_path: Path) -> N
     with pytest.raises(DescriptorError, match=r"random\.py cannot be imported: this process already has a module "
                        r"'random' \(.*random\.py\).*give your module another name"):
         load_robot(path)  # was: module 'random' (/usr/lib/python3.11/random.py) has no attribute 'Plant'
+
+
+def test_an_edited_module_is_imported_again(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A module edited on disk after stlctl imported it (a notebook: train, change the dynamics, train
+    again): Python imports a module once, so the second run silently stepped the old code while its run
+    directory copied the new file."""
+    monkeypatch.setattr(sys, "dont_write_bytecode", False)  # as most Pythons: a .pyc beside the module
+    path = robot_dir(tmp_path, "a", "+")
+    module = path.parent / f"{MODULE}.py"
+    assert one_step(path) == one_step(path) == pytest.approx(0.1)   # unchanged: the same class
+    before = module.stat()
+    module.write_text(PLANT.format(sign="-"))
+    os.utime(module, ns=(before.st_atime_ns, before.st_mtime_ns))  # an edit in the same second, of the same size
+    assert one_step(path) == pytest.approx(-0.1)                    # was 0.1: the old code
+    module.write_text(PLANT.format(sign="("))
+    with pytest.raises(DescriptorError, match=f"importing module '{MODULE}' failed: SyntaxError"):
+        load_robot(path)
 
 
 WRONG_RETURNS = """
